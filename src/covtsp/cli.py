@@ -1,0 +1,242 @@
+"""Command-line interface: parses, calls the API, prints. No logic of its own.
+
+Exit codes: 0 success (a tour was produced), 1 the solver produced none or failed,
+2 bad input or usage (``covtsp: error: FILE:LINE: ...`` on stderr, no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import covtsp
+from covtsp.errors import CovtspInputError, RegistryError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+#: Modules that add their own subcommands: each has ``add_commands(subparsers)`` and
+#: must stay light to import (heavy imports go inside the command functions).
+COMMAND_MODULES: tuple[str, ...] = ()
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors in covtsp's one error format."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_USAGE, f"covtsp: error: {message}\n")
+
+
+def _parse_params(items: Sequence[str] | None) -> dict[str, str]:
+    params: dict[str, str] = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise CovtspInputError(f"--param expects KEY=VALUE, got {item!r}")
+        params[key.strip()] = value.strip()
+    return params
+
+
+def _fmt(x: float | None) -> str:
+    if x is None:
+        return "-"
+    if float(x).is_integer() and abs(x) < 1e15:
+        return str(int(x))
+    return f"{x:.10g}"
+
+
+def _json_safe(obj: Any) -> Any:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    from covtsp import tsplib
+
+    inst = tsplib.read(args.file)
+    initial = tsplib.read_tour(args.initial_tour) if args.initial_tour else None
+    result = covtsp.solve(
+        inst,
+        args.solver,
+        time_limit=args.time_limit,
+        max_iterations=args.max_iterations,
+        seed=args.seed,
+        initial_tour=initial,
+        open_path=args.open_path,
+        end_node=args.end_node,
+        **_parse_params(args.param),
+    )
+    if args.tour_out and result.ok:
+        comment = f"{result.solver} seed {result.seed}: cost {_fmt(result.cost)} ({result.status.value})"
+        tsplib.write_tour(list(result.tour), args.tour_out, name=f"{inst.name}.tour", comment=comment)
+    if args.json:
+        print(json.dumps(_json_safe(result.to_dict()), allow_nan=False))
+    else:
+        kind = "symmetric" if inst.is_symmetric else "asymmetric"
+        route = "closed tour"
+        if result.end_node is not None:
+            route = f"path {inst.start} -> {result.end_node}"
+        elif result.open_path:
+            route = f"open path from {inst.start}"
+        lines = [
+            f"instance  {inst.name} (n={inst.n}, {kind}, {route})",
+            f"solver    {result.solver}  seed {result.seed}  params {dict(result.params) or '{}'}",
+            f"status    {result.status.value} ({result.stop_reason.value})",
+            f"cost      {_fmt(result.cost)}",
+        ]
+        if result.lower_bound is not None:
+            gap = "" if result.bound_gap is None else f"  (gap {100 * result.bound_gap:.3f} %)"
+            lines.append(f"bound     {_fmt(result.lower_bound)}{gap}")
+        lines.append(f"runtime   {result.runtime:.4f} s  iterations {result.iterations}")
+        if result.message:
+            lines.append(f"message   {result.message}")
+        if result.tour:
+            shown = " ".join(map(str, result.tour[:30])) + (" ..." if len(result.tour) > 30 else "")
+            lines.append(f"tour      {shown}")
+        print("\n".join(lines))
+    return EXIT_OK if result.ok else EXIT_FAILED
+
+
+def cmd_solvers(args: argparse.Namespace) -> int:
+    from covtsp import registry
+
+    infos = registry.describe()
+    if args.json:
+        rows = [
+            {
+                "name": i.name,
+                "origin": i.origin,
+                "target": i.target,
+                "available": i.available,
+                "problem": i.problem,
+                "capabilities": i.capabilities.as_dict() if i.capabilities else None,
+            }
+            for i in infos
+        ]
+        print(json.dumps(rows))
+        return EXIT_OK
+    yes = lambda b: "yes" if b else "-"  # noqa: E731
+    header = f"{'name':<14} {'exact':<5} {'seeded':<6} {'time':<4} {'iters':<5} {'max n':>6}  {'origin':<10} summary"
+    print(header)
+    for i in infos:
+        c = i.capabilities
+        if c is None:
+            print(f"{i.name:<14} {'unavailable: ' + i.problem}")
+            continue
+        print(
+            f"{i.name:<14} {yes(c.exact):<5} {yes(c.seeded):<6} {yes(c.honours_time_limit):<4} "
+            f"{yes(c.uses_iterations):<5} {c.max_size or '-':>6}  {i.origin:<10} {c.summary}"
+        )
+    print(
+        "\ntime = honours --time-limit; iters = honours --max-iterations; solvers that need a budget "
+        f"get {covtsp.solver.DEFAULT_TIME_LIMIT:g} s when none is given."
+    )
+    return EXIT_OK
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from covtsp import tsplib
+    from covtsp.bounds import assignment_bound
+
+    inst = tsplib.read(args.file)
+    bound = assignment_bound(inst.costs)
+    info = {
+        "name": inst.name,
+        "n": inst.n,
+        "symmetric": inst.is_symmetric,
+        "integral": inst.is_integral,
+        "start": inst.start,
+        "has_coords": inst.coords is not None,
+        "assignment_bound": bound,
+        "header": {k: v for k, v in inst.meta.items() if k != "source"},
+        "comment": inst.comment,
+    }
+    if args.json:
+        print(json.dumps(_json_safe(info)))
+        return EXIT_OK
+    for key, value in info["header"].items():
+        print(f"{key:<20} {value}")
+    print(f"{'n':<20} {inst.n}")
+    print(f"{'symmetric':<20} {'yes' if inst.is_symmetric else 'no'}")
+    print(f"{'integral costs':<20} {'yes' if inst.is_integral else 'no'}")
+    print(f"{'start node':<20} {inst.start}")
+    print(f"{'coordinates':<20} {'yes' if inst.coords is not None else 'no'}")
+    print(f"{'assignment bound':<20} {_fmt(bound)}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="covtsp",
+        description="Covariance-TSP revisit planning for EKF-SLAM, and an (A)TSP solver bench.",
+        epilog="Run 'covtsp COMMAND --help' for a command's options.",
+    )
+    parser.add_argument("--version", action="version", version=f"covtsp {covtsp.__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser(
+        "solve",
+        help="solve a TSPLIB (A)TSP file with one solver",
+        description="Solve a TSPLIB TSP/ATSP file. The printed cost is recomputed from the tour on "
+        "the file's matrix, never taken from the solver. Exit 0 when a tour was produced, 1 when "
+        "the solver produced none or failed, 2 for bad input.",
+    )
+    p.add_argument("file", help="TSPLIB .tsp/.atsp file")
+    p.add_argument("--solver", default="greedy", help="solver name (see 'covtsp solvers'; default greedy)")
+    p.add_argument("--time-limit", type=float, metavar="S", help="time budget in seconds")
+    p.add_argument("--max-iterations", type=int, metavar="N", help="iteration budget (solver-defined)")
+    p.add_argument("--seed", type=int, metavar="N", help="random seed (default: drawn and reported)")
+    p.add_argument(
+        "--param", action="append", metavar="KEY=VALUE", help="solver parameter (repeatable)"
+    )
+    p.add_argument("--initial-tour", metavar="FILE", help="TSPLIB .tour to start from (improving solvers)")
+    p.add_argument("--open-path", action="store_true", help="start at the start node, no return arc")
+    p.add_argument("--end-node", type=int, metavar="K", help="finish at node K (0-based; implies an open path)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    p.add_argument("--tour-out", metavar="FILE", help="write the tour as a TSPLIB .tour file (1-based)")
+    p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("solvers", help="list the registered solvers and their capabilities")
+    p.add_argument("--json", action="store_true", help="print a JSON list")
+    p.set_defaults(func=cmd_solvers)
+
+    p = sub.add_parser("info", help="print a TSPLIB file's header, size, symmetry and assignment bound")
+    p.add_argument("file", help="TSPLIB .tsp/.atsp file")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_info)
+
+    for module in COMMAND_MODULES:
+        importlib.import_module(module).add_commands(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``covtsp`` console script; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return int(args.func(args))
+    except CovtspInputError as exc:
+        print(f"covtsp: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except RegistryError as exc:
+        print(f"covtsp: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("covtsp: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return EXIT_OK

@@ -1,0 +1,63 @@
+"""Exceptions shared across covtsp.
+
+Every error a user can cause by what they pass in (a malformed file, an invalid
+tour, an unknown solver or parameter) derives from :class:`CovtspInputError`; the
+CLI maps it to exit code 2 and prints ``covtsp: error: <message>`` without a
+traceback.
+"""
+
+from __future__ import annotations
+
+
+class CovtspError(Exception):
+    """Base class of every error raised on purpose by covtsp."""
+
+
+class CovtspInputError(CovtspError, ValueError):
+    """Bad input: the message says what was expected and what was found.
+
+    Parameters
+    ----------
+    message
+        What was expected and what was found.
+    path
+        The file the input came from, if any.
+    line
+        1-based line number in ``path`` where the problem is, if known.
+    """
+
+    def __init__(self, message: str, path: str | None = None, line: int | None = None) -> None:
+        self.message = message
+        self.path = path
+        self.line = line
+        super().__init__(self.location_message())
+
+    def location_message(self) -> str:
+        """Return ``FILE:LINE: message`` (parts omitted when unknown)."""
+        where = ""
+        if self.path is not None:
+            where = f"{self.path}:"
+            if self.line is not None:
+                where += f"{self.line}:"
+            where += " "
+        return f"{where}{self.message}"
+
+
+class InstanceError(CovtspInputError):
+    """An instance's data violates the Instance invariants."""
+
+
+class TSPLIBError(CovtspInputError):
+    """A TSPLIB file could not be read; carries file and line."""
+
+
+class TourError(CovtspInputError):
+    """A tour is not a permutation of the instance's nodes (or violates start/end)."""
+
+
+class RegistryError(CovtspError):
+    """Solver registry problem: unknown name or a name collision."""
+
+
+class ParameterError(CovtspInputError):
+    """Unknown solver parameter or a value of the wrong type."""
