@@ -1,0 +1,1 @@
+"""Revisit planning: VLU map, Algorithm 1 selection, cost models, backtracking, revisiting."""

@@ -1,0 +1,1 @@
+"""Landmark EKF-SLAM simulation (motion, sensor, world/scenario, EKF on filterpy)."""

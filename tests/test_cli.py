@@ -1,0 +1,211 @@
+"""The CLI end to end: `covtsp solve/solvers/info`, JSON contract, exit codes.
+
+Costs are checked against an independent reader written here (FULL_MATRIX and
+EUC_2D, the kinds in ../shared/tsplib), not against covtsp's own parser.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from covtsp.cli import main
+
+from tests.shared_data import tsplib_files
+
+JSON_KEYS = {"instance", "n", "solver", "seed", "params", "status", "stop_reason", "cost",
+             "lower_bound", "bound_gap", "runtime_s", "tour"}
+
+
+def independent_matrix(path: Path) -> np.ndarray:
+    """A deliberately simple second reader for FULL_MATRIX and EUC_2D files."""
+    header: dict[str, str] = {}
+    lines = path.read_text().splitlines()
+    k = 0
+    while k < len(lines) and ":" in lines[k] and not lines[k].strip().endswith("SECTION"):
+        key, value = lines[k].split(":", 1)
+        header[key.strip()] = value.strip()
+        k += 1
+    n = int(header["DIMENSION"])
+    body = []
+    for line in lines[k + 1:]:
+        if line.strip() in {"EOF", "-1"} or line.strip().endswith("SECTION"):
+            break
+        body.extend(line.split())
+    if header["EDGE_WEIGHT_TYPE"] == "EXPLICIT":
+        assert header["EDGE_WEIGHT_FORMAT"] == "FULL_MATRIX"
+        return np.array([float(x) for x in body[: n * n]]).reshape(n, n)
+    assert header["EDGE_WEIGHT_TYPE"] == "EUC_2D"
+    xy = np.array([float(x) for x in body]).reshape(n, 3)[:, 1:]
+    c = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            c[i, j] = int(math.sqrt((xy[i, 0] - xy[j, 0]) ** 2 + (xy[i, 1] - xy[j, 1]) ** 2) + 0.5)
+    return c
+
+
+def closed_cost(c: np.ndarray, tour: list[int]) -> float:
+    return float(sum(c[tour[k], tour[(k + 1) % len(tour)]] for k in range(len(tour))))
+
+
+def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse's own usage errors
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def write_full_matrix(path: Path, c: np.ndarray, per_line: int = 7) -> None:
+    n = c.shape[0]
+    nums = [f"{int(v):>6}" for v in c.ravel()]
+    rows = [" ".join(nums[k:k + per_line]) for k in range(0, len(nums), per_line)]
+    path.write_text(
+        f"NAME: {path.stem}\nTYPE: ATSP\nDIMENSION: {n}\nEDGE_WEIGHT_TYPE: EXPLICIT\n"
+        "EDGE_WEIGHT_FORMAT: FULL_MATRIX\nEDGE_WEIGHT_SECTION\n" + "\n".join(rows) + "\nEOF\n"
+    )
+
+
+def write_euc2d(path: Path, xy: np.ndarray) -> None:
+    lines = [f"{k + 1} {x:.1f} {y:.1f}" for k, (x, y) in enumerate(xy)]
+    path.write_text(
+        f"NAME : {path.stem}\nTYPE : TSP\nDIMENSION : {len(xy)}\nEDGE_WEIGHT_TYPE : EUC_2D\n"
+        "NODE_COORD_SECTION\n" + "\n".join(lines) + "\nEOF\n"
+    )
+
+
+@pytest.fixture(scope="module")
+def own_files(tmp_path_factory) -> list[Path]:
+    """Files of the same kinds as ../shared/tsplib, made here from fixed seeds."""
+    d = tmp_path_factory.mktemp("own")
+    rng = np.random.default_rng(20261213)
+    files = []
+    for n in (5, 23, 61, 14):
+        c = rng.integers(0, 1000, (n, n))
+        np.fill_diagonal(c, 9999999)
+        write_full_matrix(d / f"rand{n}.atsp", c)
+        files.append(d / f"rand{n}.atsp")
+    for n in (7, 40):
+        write_euc2d(d / f"cities{n}.tsp", rng.uniform(0, 1000, (n, 2)).round(1))
+        files.append(d / f"cities{n}.tsp")
+    return files
+
+
+@pytest.mark.parametrize("path", tsplib_files(), ids=lambda p: p.name)
+@pytest.mark.parametrize("seed", [0, 7])
+def test_greedy_json_cost_matches_independent_recomputation(capsys, path, seed):
+    code, out, err = run_cli(capsys, "solve", str(path), "--solver", "greedy", "--json", "--seed", str(seed))
+    assert code == 0, err
+    result = json.loads(out)
+    assert JSON_KEYS <= result.keys()
+    c = independent_matrix(path)
+    tour = result["tour"]
+    assert sorted(tour) == list(range(c.shape[0])) and tour[0] == 0
+    assert result["cost"] == closed_cost(c, tour)
+    assert result["seed"] == seed and result["status"] in {"feasible", "optimal"}
+    assert result["lower_bound"] <= result["cost"]
+
+
+def test_own_files_of_the_same_kinds(capsys, own_files):
+    for path in own_files:
+        for solver in ("greedy", "held-karp"):
+            code, out, err = run_cli(capsys, "solve", str(path), "--solver", solver, "--json", "--seed", "3")
+            result = json.loads(out) if out else None
+            c = independent_matrix(path)
+            if solver == "held-karp" and c.shape[0] > 13:
+                assert code == 1 and result["status"] == "error" and "n <= 13" in result["message"]
+                continue
+            assert code == 0, err
+            assert result["cost"] == closed_cost(c, result["tour"])
+            if solver == "held-karp":
+                assert result["status"] == "optimal" and result["lower_bound"] == result["cost"]
+
+
+def test_human_summary_and_tour_out(capsys, own_files, tmp_path):
+    out_tour = tmp_path / "t.tour"
+    code, out, _ = run_cli(capsys, "solve", str(own_files[0]), "--solver", "held-karp", "--tour-out", str(out_tour))
+    assert code == 0
+    assert "status    optimal" in out and "cost" in out
+    text = out_tour.read_text()
+    assert "TOUR_SECTION" in text
+    ids = [int(t) for t in text.split("TOUR_SECTION")[1].split() if t.lstrip("-").isdigit()]
+    assert ids[-1] == -1 and sorted(ids[:-1]) == [1, 2, 3, 4, 5]
+
+
+def test_open_path_and_end_node(capsys, own_files):
+    path = own_files[0]  # 5 nodes
+    c = independent_matrix(path)
+    code, out, _ = run_cli(capsys, "solve", str(path), "--solver", "held-karp", "--end-node", "3", "--json")
+    r = json.loads(out)
+    assert code == 0 and r["tour"][0] == 0 and r["tour"][-1] == 3 and r["end_node"] == 3
+    assert r["cost"] == sum(c[a, b] for a, b in zip(r["tour"], r["tour"][1:]))
+    code, out, _ = run_cli(capsys, "solve", str(path), "--solver", "held-karp", "--open-path", "--json")
+    r = json.loads(out)
+    assert code == 0 and r["open_path"] and r["cost"] == sum(c[a, b] for a, b in zip(r["tour"], r["tour"][1:]))
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["--solver", "no-such-solver"], "unknown solver"),
+        (["--param", "nope=1"], "has no parameter nope"),
+        (["--param", "novalue"], "KEY=VALUE"),
+        (["--seed", "-4"], "non-negative"),
+        (["--time-limit", "-1"], "positive"),
+        (["--time-limit", "abc"], "invalid float"),
+        (["--end-node", "99"], "out of range"),
+    ],
+)
+def test_usage_errors_exit_2_without_traceback(capsys, own_files, argv, fragment):
+    code, out, err = run_cli(capsys, "solve", str(own_files[0]), *argv)
+    assert code == 2 and out == ""
+    assert "covtsp: error: " in err
+    assert fragment in err and "Traceback" not in err
+
+
+def test_param_coercion_reaches_the_solver(capsys, own_files):
+    fourteen = own_files[3]  # just above held-karp's limit of 13
+    code, out, _ = run_cli(capsys, "solve", str(fourteen), "--solver", "held-karp", "--param", "force=true", "--json")
+    r = json.loads(out)
+    assert code == 0 and r["params"] == {"force": True} and r["status"] == "optimal"
+
+
+def test_solvers_listing(capsys):
+    code, out, _ = run_cli(capsys, "solvers")
+    assert code == 0 and "greedy" in out and "held-karp" in out
+    code, out, _ = run_cli(capsys, "solvers", "--json")
+    rows = {r["name"]: r for r in json.loads(out)}
+    assert rows["held-karp"]["capabilities"]["exact"] is True
+    assert rows["held-karp"]["capabilities"]["max_size"] == 13
+
+
+def test_info(capsys, own_files):
+    code, out, _ = run_cli(capsys, "info", str(own_files[2]), "--json")
+    info = json.loads(out)
+    assert code == 0 and info["n"] == 61 and info["symmetric"] is False
+    from scipy.optimize import linear_sum_assignment
+
+    c = independent_matrix(own_files[2])
+    np.fill_diagonal(c, np.inf)
+    r, k = linear_sum_assignment(c)
+    assert info["assignment_bound"] == c[r, k].sum()
+    code, out, _ = run_cli(capsys, "info", str(own_files[4]))
+    assert code == 0 and "symmetric" in out and "yes" in out
+
+
+@pytest.mark.parametrize("sub", [[], ["solve"], ["solvers"], ["info"]])
+def test_help_everywhere(sub):
+    out = subprocess.run([sys.executable, "-m", "covtsp", *sub, "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "usage: covtsp" in out.stdout
+
+
+def test_no_command_prints_help_and_exits_2():
+    out = subprocess.run([sys.executable, "-m", "covtsp"], capture_output=True, text=True)
+    assert out.returncode == 2 and "usage" in out.stderr
