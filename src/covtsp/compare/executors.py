@@ -1,0 +1,265 @@
+"""Executors: where the runs of a sweep execute.
+
+Both hand every run to an :class:`~covtsp.compare.isolation.IsolatedWorker`, so a
+solver that raises, crashes its process or hangs is contained the same way on
+either, and the same seeded iteration-budget run gives the same tour on either.
+
+* :class:`LocalExecutor` - ``jobs`` threads in the compare process, each driving its
+  own worker process (warmed for every solver of the sweep before the first run).
+* :class:`DaskExecutor` - one task per run on a Dask distributed cluster (an existing
+  one by address, or a LocalCluster on loopback it starts itself); inside the Dask
+  worker process the task again runs in an isolated worker process, kept per
+  worker thread between tasks. dask is imported only here, only when used.
+
+Results come back in completion order as ``(task, outcome)``; ``outcome`` is None
+when the executor could not run the task at all (the sweep is then incomplete,
+and the task is not stored, so a later resume runs it).
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import threading
+from collections.abc import Iterator, Sequence
+from typing import Any, Protocol
+
+from covtsp.compare.isolation import DEFAULT_GRACE, DEFAULT_RUN_TIMEOUT, IsolatedWorker
+from covtsp.compare.sweep import Task, instance_payload
+from covtsp.errors import CovtspInputError
+
+
+class Executor(Protocol):
+    """What the runner needs from an executor."""
+
+    description: str
+
+    def run(self, tasks: Sequence[Task], solvers: Sequence[str]) -> Iterator[tuple[Task, dict[str, Any] | None]]:
+        """Run ``tasks``, yielding each as it finishes."""
+        ...
+
+    def close(self) -> None:
+        """Stop everything now (kills running workers)."""
+        ...
+
+
+class LocalExecutor:
+    """A pool of ``jobs`` isolated worker processes on this machine.
+
+    Parameters
+    ----------
+    jobs
+        Number of worker processes (default ``os.cpu_count()``).
+    plugins, grace, run_timeout
+        See :class:`~covtsp.compare.isolation.IsolatedWorker`.
+    """
+
+    def __init__(
+        self,
+        jobs: int | None = None,
+        *,
+        plugins: Sequence[str] = (),
+        grace: float = DEFAULT_GRACE,
+        run_timeout: float = DEFAULT_RUN_TIMEOUT,
+    ) -> None:
+        self.jobs = int(jobs or os.cpu_count() or 1)
+        if self.jobs < 1:
+            raise CovtspInputError(f"--jobs must be at least 1, got {jobs}")
+        self.plugins = list(plugins)
+        self.grace = grace
+        self.run_timeout = run_timeout
+        self.description = f"local pool of {self.jobs} worker process{'es' if self.jobs > 1 else ''}"
+        self._workers: list[IsolatedWorker] = []
+        self._threads: list[threading.Thread] = []
+        self._stop = threading.Event()
+
+    def run(self, tasks: Sequence[Task], solvers: Sequence[str]) -> Iterator[tuple[Task, dict[str, Any] | None]]:
+        if not tasks:
+            return
+        todo: queue.Queue[Task | None] = queue.Queue()
+        for t in tasks:
+            todo.put(t)
+        done: queue.Queue[tuple[Task, dict[str, Any] | None]] = queue.Queue()
+        n = min(self.jobs, len(tasks))
+        for _ in range(n):
+            todo.put(None)
+        payloads: dict[str, tuple[Any, ...]] = {}
+        for t in tasks:
+            payloads.setdefault(t.inst.hash, instance_payload(t.inst.instance))
+
+        def drive(worker: IsolatedWorker) -> None:
+            # The worker process is started from this thread (PR_SET_PDEATHSIG follows
+            # the thread that forked it): it lives as long as this thread does.
+            try:
+                worker.warm(solvers)
+            except Exception:  # noqa: BLE001 - a worker that cannot warm is replaced on its first run
+                worker.kill()
+            while not self._stop.is_set():
+                task = todo.get()
+                if task is None:
+                    break
+                outcome = worker.run(task.payload(), payloads[task.inst.hash])
+                if self._stop.is_set() or worker.aborted:
+                    break
+                done.put((task, outcome))
+            worker.close()
+
+        for _ in range(n):
+            w = IsolatedWorker(plugins=self.plugins, grace=self.grace, run_timeout=self.run_timeout)
+            th = threading.Thread(target=drive, args=(w,), name="covtsp-compare-worker", daemon=True)
+            self._workers.append(w)
+            self._threads.append(th)
+            th.start()
+        for _ in range(len(tasks)):
+            while True:
+                try:
+                    # a timeout keeps the main thread responsive to Ctrl-C / SIGTERM
+                    yield done.get(timeout=0.2)
+                    break
+                except queue.Empty:
+                    if not any(th.is_alive() for th in self._threads) and done.empty():
+                        return
+        for th in self._threads:
+            th.join(timeout=5.0)
+
+    def close(self) -> None:
+        self._stop.set()
+        for w in self._workers:
+            w.abort()
+        for th in self._threads:
+            th.join(timeout=5.0)
+        self._workers.clear()
+        self._threads.clear()
+
+
+# ---------------------------------------------------------------------- Dask
+_dask_workers: dict[int, IsolatedWorker] = {}
+_dask_lock = threading.Lock()
+
+
+def dask_task(payload: dict[str, Any], instance: tuple[Any, ...], settings: dict[str, Any]) -> dict[str, Any]:
+    """The function a Dask worker runs for one run (needs no dask import itself).
+
+    Each Dask worker thread keeps its own isolated worker process between tasks, so
+    the solver is warmed once per process and the run is still isolated.
+    """
+    ident = threading.get_ident()
+    with _dask_lock:
+        worker = _dask_workers.get(ident)
+        if worker is None or worker.plugins != settings["plugins"]:
+            if worker is not None:
+                worker.close()
+            worker = IsolatedWorker(
+                plugins=settings["plugins"], grace=settings["grace"], run_timeout=settings["run_timeout"]
+            )
+            _dask_workers[ident] = worker
+    return worker.run(payload, instance)
+
+
+def _import_distributed() -> Any:
+    try:
+        import distributed
+    except ImportError:
+        raise CovtspInputError(
+            "the Dask executor needs dask.distributed, which is not installed; "
+            "install the extra: pip install 'covtsp[dask]'"
+        ) from None
+    return distributed
+
+
+class DaskExecutor:
+    """Runs on a Dask distributed cluster.
+
+    Parameters
+    ----------
+    scheduler
+        Address of an existing scheduler (``tcp://HOST:PORT``); the cluster is left
+        running afterwards.
+    local_workers
+        Start a LocalCluster of this many single-threaded worker processes on
+        127.0.0.1 (dashboard on a free port) and close it afterwards.
+    plugins, grace, run_timeout
+        Passed to the isolated worker inside each Dask worker.
+    """
+
+    def __init__(
+        self,
+        *,
+        scheduler: str | None = None,
+        local_workers: int | None = None,
+        plugins: Sequence[str] = (),
+        grace: float = DEFAULT_GRACE,
+        run_timeout: float = DEFAULT_RUN_TIMEOUT,
+    ) -> None:
+        if (scheduler is None) == (local_workers is None):
+            raise CovtspInputError("give exactly one of a scheduler address and a LocalCluster size")
+        if local_workers is not None and local_workers < 1:
+            raise CovtspInputError(f"--dask-local must be at least 1, got {local_workers}")
+        self.scheduler = scheduler
+        self.local_workers = local_workers
+        self.settings = {"plugins": list(plugins), "grace": grace, "run_timeout": run_timeout}
+        self.description = (
+            f"Dask LocalCluster of {local_workers} worker process{'es' if local_workers != 1 else ''}"
+            if local_workers is not None else f"Dask cluster at {scheduler}"
+        )
+        self._cluster: Any = None
+        self._client: Any = None
+        self._futures: list[Any] = []
+
+    def _connect(self) -> Any:
+        distributed = _import_distributed()
+        if self.local_workers is not None:
+            self._cluster = distributed.LocalCluster(
+                n_workers=self.local_workers, threads_per_worker=1, processes=True,
+                host="127.0.0.1", dashboard_address=":0",  # None means the default :8787
+            )
+            self._client = distributed.Client(self._cluster)
+        else:
+            try:
+                self._client = distributed.Client(self.scheduler, timeout="20s")
+            except (OSError, TimeoutError) as exc:
+                raise CovtspInputError(f"cannot reach the Dask scheduler at {self.scheduler}: {exc}") from None
+        return distributed
+
+    def run(self, tasks: Sequence[Task], solvers: Sequence[str]) -> Iterator[tuple[Task, dict[str, Any] | None]]:
+        if not tasks:
+            return
+        distributed = self._connect()
+        client = self._client
+        # ship each matrix once, not once per run
+        instances: dict[str, Any] = {}
+        for t in tasks:
+            if t.inst.hash not in instances:
+                instances[t.inst.hash] = client.scatter(instance_payload(t.inst.instance), hash=False)
+        by_future: dict[Any, Task] = {}
+        for i, t in enumerate(tasks):
+            fut = client.submit(
+                dask_task, t.payload(), instances[t.inst.hash], self.settings,
+                key=f"covtsp-run-{i}-{t.solver}-{t.seed}-{t.inst.hash[:12]}-{os.getpid()}-{id(self)}",
+                pure=False, retries=0,
+            )
+            by_future[fut] = t
+            self._futures.append(fut)
+        for fut in distributed.as_completed(list(by_future)):
+            task = by_future[fut]
+            try:
+                yield task, fut.result()
+            except Exception:  # noqa: BLE001 - the cluster lost the task: not stored, resume re-runs it
+                yield task, None
+
+    def close(self) -> None:
+        if self._client is not None:
+            try:
+                if self._futures:
+                    self._client.cancel(self._futures)
+                self._client.close()
+            except Exception:  # noqa: BLE001 - closing a broken connection must not mask the real error
+                pass
+            self._client = None
+        if self._cluster is not None:
+            try:
+                self._cluster.close()
+            except Exception:  # noqa: BLE001
+                pass
+            self._cluster = None
+        self._futures.clear()

@@ -1,0 +1,338 @@
+"""What a compare sweep runs: instances (with known optima) x solvers x params x seeds.
+
+Everything here happens in the compare process before any worker starts, so bad
+input (a malformed file, an unknown solver or parameter, a broken OPTIMA.csv) stops
+the command with exit code 2 before anything runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import glob
+import hashlib
+import math
+import os
+import re
+import struct
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from covtsp.compare.store import RunKey, budget_text, canonical_json
+from covtsp.errors import CovtspInputError
+from covtsp.instance import Instance
+
+INSTANCE_SUFFIXES = (".tsp", ".atsp")
+OPTIMA_FILE = "OPTIMA.csv"
+
+# "optimum 39", "optimal tour length: 7542", "best known = 1.5e3" in a TSPLIB COMMENT
+_COMMENT_OPTIMUM = re.compile(
+    r"\b(?:optimum|optimal(?:\s+(?:tour|solution|cost|value|length))*|best[\s-]+known(?:\s+(?:cost|value|solution))?)"
+    r"\s*(?:is|=|:)?\s*(-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)",
+    re.IGNORECASE,
+)
+
+
+def instance_hash(instance: Instance) -> str:
+    """sha256 of the cost matrix bytes (float64, little endian, row major) and the start node.
+
+    Two files with the same matrix and start are the same problem whatever their
+    names; a changed file gets a new hash, so its old results are not reused.
+    """
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(instance.costs, dtype="<f8").tobytes())
+    h.update(struct.pack("<q", instance.start))
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class SweepInstance:
+    """An instance of the sweep with its provenance and known optimum."""
+
+    instance: Instance
+    hash: str
+    source: str | None = None
+    optimum: float | None = None
+    optimum_source: str | None = None  # "OPTIMA.csv", "comment", "given"
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run to do: everything the worker needs plus what the store records."""
+
+    experiment: str
+    run_name: str
+    inst: SweepInstance
+    solver: str
+    params: Mapping[str, Any]  # the solver's full resolved Params, as plain values
+    seed: int
+    time_limit: float | None
+    max_iterations: int | None
+
+    @property
+    def key(self) -> RunKey:
+        return RunKey(
+            self.experiment, self.run_name, self.inst.hash, self.solver,
+            canonical_json(dict(self.params)), self.seed, budget_text(self.time_limit, self.max_iterations),
+        )
+
+    def payload(self) -> dict[str, Any]:
+        """The worker's part (the instance travels separately, see :func:`instance_payload`)."""
+        return {
+            "solver": self.solver,
+            "params": dict(self.params),
+            "seed": self.seed,
+            "time_limit": self.time_limit,
+            "max_iterations": self.max_iterations,
+        }
+
+    def label(self) -> str:
+        return f"{self.inst.instance.name} {self.solver} seed {self.seed}"
+
+
+def instance_payload(instance: Instance) -> tuple[str, np.ndarray, int]:
+    """What a worker needs to rebuild the instance (Instance.meta is a mappingproxy,
+    which does not pickle; the solver needs only name, costs and start)."""
+    return (instance.name, np.asarray(instance.costs), instance.start)
+
+
+def expand_paths(paths: Iterable[str | os.PathLike[str]]) -> list[Path]:
+    """Files, folders (their .tsp/.atsp files) and globs, in order, without repeats.
+
+    Raises
+    ------
+    CovtspInputError
+        A path that neither exists nor matches anything, or nothing found at all.
+    """
+    found: list[Path] = []
+    seen: set[Path] = set()
+
+    def add(p: Path) -> None:
+        r = p.resolve()
+        if r not in seen:
+            seen.add(r)
+            found.append(p)
+
+    for raw in paths:
+        text = os.fspath(raw)
+        p = Path(text)
+        if p.is_dir():
+            members = sorted(q for q in p.iterdir() if q.is_file() and q.suffix.lower() in INSTANCE_SUFFIXES)
+            if not members:
+                raise CovtspInputError(f"{text}: folder holds no .tsp or .atsp files")
+            for q in members:
+                add(q)
+        elif p.is_file():
+            add(p)
+        elif glob.has_magic(text):
+            matches = sorted(Path(m) for m in glob.glob(text, recursive=True))
+            files = [m for m in matches if m.is_file() and m.suffix.lower() in INSTANCE_SUFFIXES]
+            if not files:
+                raise CovtspInputError(f"{text}: pattern matches no .tsp or .atsp files")
+            for q in files:
+                add(q)
+        else:
+            raise CovtspInputError(f"{text}: no such file or folder")
+    if not found:
+        raise CovtspInputError("no instance files given")
+    return found
+
+
+def read_optima(path: Path) -> dict[str, float]:
+    """Known optima from an OPTIMA.csv, read by header (``name``, ``optimum``; others ignored).
+
+    Raises
+    ------
+    CovtspInputError
+        Missing columns (line 1) or a value that is not a number (its line).
+    """
+    try:
+        fh = open(path, newline="", encoding="utf-8-sig")
+    except OSError as exc:
+        raise CovtspInputError(f"cannot read optima file: {exc.strerror}", str(path)) from None
+    with fh:
+        reader = csv.reader(fh)
+        try:
+            header = [h.strip().lower() for h in next(reader)]
+        except StopIteration:
+            raise CovtspInputError("empty optima file; expected a header with columns name,optimum", str(path), 1) from None
+        if "name" not in header or "optimum" not in header:
+            raise CovtspInputError(
+                f"optima file needs columns 'name' and 'optimum', found {', '.join(header) or 'none'}", str(path), 1
+            )
+        i_name, i_opt = header.index("name"), header.index("optimum")
+        optima: dict[str, float] = {}
+        for row in reader:
+            line = reader.line_num
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) <= max(i_name, i_opt):
+                raise CovtspInputError(f"row has {len(row)} fields, expected at least {max(i_name, i_opt) + 1}", str(path), line)
+            name, value = row[i_name].strip(), row[i_opt].strip()
+            if not value:  # an instance listed without a known optimum
+                continue
+            try:
+                v = float(value)
+            except ValueError:
+                raise CovtspInputError(f"optimum of {name!r} is not a number: {value!r}", str(path), line) from None
+            if not math.isfinite(v):
+                raise CovtspInputError(f"optimum of {name!r} is not finite: {value!r}", str(path), line)
+            optima[name] = v
+    return optima
+
+
+def comment_optimum(comment: str) -> float | None:
+    """A known optimum stated in a TSPLIB COMMENT ("optimum 39", "optimal tour length: 7542")."""
+    m = _COMMENT_OPTIMUM.search(comment or "")
+    return float(m.group(1)) if m else None
+
+
+def load_instances(
+    sources: Iterable[str | os.PathLike[str] | Instance],
+    optima: Mapping[str, float] | None = None,
+) -> list[SweepInstance]:
+    """Read every instance and attach its known optimum.
+
+    The optimum comes from ``optima`` (by instance name), else from an OPTIMA.csv in
+    the file's folder (by NAME, then by file stem), else from the COMMENT.
+    """
+    given = dict(optima or {})
+    out: list[SweepInstance] = []
+    csv_cache: dict[Path, dict[str, float]] = {}
+
+    def from_csv(folder: Path, *names: str) -> float | None:
+        if folder not in csv_cache:
+            f = folder / OPTIMA_FILE
+            csv_cache[folder] = read_optima(f) if f.is_file() else {}
+        for name in names:
+            if name in csv_cache[folder]:
+                return csv_cache[folder][name]
+        return None
+
+    def attach(inst: Instance, source: str | None, folder: Path | None, stem: str | None) -> SweepInstance:
+        opt, where = None, None
+        if inst.name in given:
+            opt, where = float(given[inst.name]), "given"
+        elif folder is not None and (v := from_csv(folder, inst.name, *(s for s in [stem] if s))) is not None:
+            opt, where = v, OPTIMA_FILE
+        elif (v := comment_optimum(inst.comment)) is not None:
+            opt, where = v, "comment"
+        return SweepInstance(inst, instance_hash(inst), source, opt, where)
+
+    from covtsp import tsplib
+
+    items = list(sources)
+    # expand every path first so a missing file is reported before any file is parsed
+    expanded = [item if isinstance(item, Instance) else expand_paths([item]) for item in items]
+    for item in expanded:
+        if isinstance(item, Instance):
+            out.append(attach(item, None, None, None))
+            continue
+        for f in item:
+            inst = tsplib.read(f)
+            out.append(attach(inst, str(f), f.parent, f.stem))
+    return out
+
+
+def resolve_params(solvers: Sequence[str], params: Mapping[str, Mapping[str, Any]] | None) -> dict[str, dict[str, Any]]:
+    """Check every solver name and parameter in the compare process; return full params.
+
+    Raises
+    ------
+    RegistryError
+        An unknown solver (before anything runs).
+    CovtspInputError
+        A parameter for a solver not in the sweep, or one the solver does not have.
+    """
+    from covtsp import registry
+    from covtsp.harness import build_params
+
+    given = {k: dict(v) for k, v in (params or {}).items()}
+    stray = sorted(set(given) - set(solvers))
+    if stray:
+        raise CovtspInputError(f"--param given for solver(s) not in --solvers: {', '.join(stray)}")
+    resolved: dict[str, dict[str, Any]] = {}
+    for name in solvers:
+        solver = registry.get(name)
+        p = build_params(solver, given.get(name, {}))
+        resolved[name] = dataclasses.asdict(p)
+    return resolved
+
+
+def parse_param_options(items: Iterable[str]) -> dict[str, dict[str, str]]:
+    """``SOLVER.KEY=VALUE`` strings -> {solver: {key: value}}."""
+    out: dict[str, dict[str, str]] = {}
+    for item in items:
+        lhs, sep, value = item.partition("=")
+        solver, dot, key = lhs.strip().rpartition(".")
+        if not sep or not dot or not solver or not key:
+            raise CovtspInputError(f"--param expects SOLVER.KEY=VALUE, got {item!r}")
+        out.setdefault(solver, {})[key] = value.strip()
+    return out
+
+
+def seed_list(seeds: int | Sequence[int]) -> list[int]:
+    """``K`` -> 1..K; a sequence is used as given (without repeats)."""
+    if isinstance(seeds, bool):
+        raise CovtspInputError(f"seeds must be a count or a list of integers, got {seeds!r}")
+    if isinstance(seeds, (int, np.integer)):
+        if seeds < 1:
+            raise CovtspInputError(f"--seeds must be at least 1, got {seeds}")
+        return list(range(1, int(seeds) + 1))
+    values: list[int] = []
+    for s in seeds:
+        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
+            raise CovtspInputError(f"seeds must be non-negative integers, got {s!r}")
+        if int(s) not in values:
+            values.append(int(s))
+    if not values:
+        raise CovtspInputError("the seed list is empty")
+    return values
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """The planned runs, in execution order, without duplicate keys."""
+
+    tasks: tuple[Task, ...]
+    instances: tuple[SweepInstance, ...] = field(default=())
+
+    def __len__(self) -> int:
+        return len(self.tasks)
+
+
+def plan(
+    instances: Sequence[SweepInstance],
+    solvers: Sequence[str],
+    params: Mapping[str, Mapping[str, Any]],
+    seeds: Sequence[int],
+    *,
+    time_limit: float | None,
+    max_iterations: int | None,
+    experiment: str,
+    run_name: str,
+) -> Sweep:
+    """instances x solvers x seeds. A repeated instance (same hash) is run once."""
+    if not solvers:
+        raise CovtspInputError("no solvers given")
+    tasks: list[Task] = []
+    seen: set[RunKey] = set()
+    for inst in instances:
+        for solver in solvers:
+            for seed in seeds:
+                t = Task(experiment, run_name, inst, solver, dict(params[solver]), seed, time_limit, max_iterations)
+                if t.key not in seen:
+                    seen.add(t.key)
+                    tasks.append(t)
+    return Sweep(tuple(tasks), tuple(instances))
+
+
+__all__ = [
+    "OPTIMA_FILE", "Sweep", "SweepInstance", "Task", "comment_optimum", "expand_paths", "instance_hash",
+    "instance_payload", "load_instances", "parse_param_options", "plan", "read_optima", "resolve_params",
+    "seed_list",
+]

@@ -1,0 +1,81 @@
+"""compare(): results of a small sweep, resume, retry of errors, early input errors."""
+
+from __future__ import annotations
+
+import sqlite3
+
+import pytest
+
+import covtsp
+from covtsp.compare import compare
+from covtsp.compare.store import Store
+from covtsp.errors import CovtspInputError, RegistryError
+
+
+def test_tiny_sweep_results_are_certified_and_gapped(tiny_dir, tiny_optima, tmp_path):
+    db = tmp_path / "r.sqlite"
+    res = compare([tiny_dir], ["greedy", "held-karp"], seeds=2, jobs=2, db=db, time_limit=5.0)
+    assert res.complete and not res.interrupted
+    assert (res.total, res.ran, res.skipped, len(res)) == (12, 12, 0, 12)
+    by = {(r.instance, r.solver, r.seed): r for r in res}
+    for name, opt in tiny_optima.items():
+        inst = covtsp.read(tiny_dir / f"{name}.{'tsp' if name == 'c5' else 'atsp'}")
+        nn = covtsp.solve(inst, "greedy", bound=False)
+        for seed in (1, 2):
+            hk, gr = by[(name, "held-karp", seed)], by[(name, "greedy", seed)]
+            assert hk.status == "optimal" and hk.cost == pytest.approx(opt)
+            assert gr.cost == pytest.approx(nn.cost) and gr.tour == nn.tour
+            assert sorted(hk.tour) == list(range(inst.n)) and hk.tour[0] == 0
+            # a known optimum (a6, b7) or the best cost seen (c5: held-karp's, which is optimal)
+            assert gr.gap == pytest.approx((gr.cost - opt) / opt)
+            assert hk.gap == pytest.approx(0.0)
+            assert gr.optimum_source == (None if name == "c5" else "OPTIMA.csv")
+            assert hk.time_limit == 5.0 and hk.runtime is not None and hk.version == covtsp.__version__
+            assert gr.host and gr.finished_at
+
+
+def test_resume_skips_finished_and_runs_missing(tiny_dir, tmp_path):
+    db = tmp_path / "r.sqlite"
+    first = compare(tiny_dir, "greedy,held-karp", seeds=[1, 2], jobs=1, db=db)
+    con = sqlite3.connect(db)
+    con.execute("DELETE FROM runs WHERE solver = 'greedy' AND seed = 2")
+    con.commit()
+    con.close()
+    again = compare(tiny_dir, "greedy,held-karp", seeds=[1, 2], jobs=1, db=db)
+    assert (again.ran, again.skipped, len(again)) == (3, 9, 12)
+    kept = {r.key: r.id for r in first if not (r.solver == "greedy" and r.seed == 2)}
+    assert all(r.id == kept[r.key] for r in again if r.key in kept)  # untouched rows
+    third = compare(tiny_dir, "greedy,held-karp", seeds=[1, 2], jobs=1, db=db)
+    assert (third.ran, third.skipped) == (0, 12)
+    # a different budget or run name is a different sweep
+    other = compare(tiny_dir, "greedy", seeds=1, jobs=1, db=db, name="other", max_iterations=3)
+    assert other.ran == 3
+    with Store(db) as s:
+        assert len(s.runs()) == 15 and s.integrity_check() == "ok"
+
+
+def test_retry_errors_reruns_only_error_rows(tiny_dir, tmp_path, fake_plugin):
+    db = tmp_path / "r.sqlite"
+    first = compare(tiny_dir / "a6.atsp", ["greedy", "fake-raise"], seeds=2, jobs=1, db=db, plugins=[fake_plugin])
+    errors = [r for r in first if r.status == "error"]
+    assert len(errors) == 2 and all("deliberate failure" in r.message for r in errors)
+    assert compare(tiny_dir / "a6.atsp", ["greedy", "fake-raise"], seeds=2, jobs=1, db=db,
+                   plugins=[fake_plugin]).ran == 0
+    retried = compare(tiny_dir / "a6.atsp", ["greedy", "fake-raise"], seeds=2, jobs=1, db=db,
+                      plugins=[fake_plugin], retry_errors=True)
+    assert retried.ran == 2 and len(retried) == 4
+    old = {r.key: r.id for r in first}
+    assert {r.solver for r in retried if r.id == old[r.key]} == {"greedy", "fake-raise"}  # replaced in place
+
+
+def test_bad_input_stops_before_anything_runs(tiny_dir, tmp_path):
+    db = tmp_path / "r.sqlite"
+    with pytest.raises(RegistryError, match="unknown solver 'no-such'"):
+        compare(tiny_dir, ["greedy", "no-such"], db=db)
+    with pytest.raises(CovtspInputError, match="has no parameter"):
+        compare(tiny_dir, ["greedy"], params={"greedy": {"x": 1}}, db=db)
+    bad = tiny_dir / "bad.tsp"
+    bad.write_text("NAME : bad\nTYPE : TSP\nDIMENSION : three\nEOF\n")
+    with pytest.raises(CovtspInputError, match=r"bad.tsp:3:"):
+        compare(tiny_dir, ["greedy"], db=db)
+    assert not db.exists()
