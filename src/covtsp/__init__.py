@@ -15,6 +15,7 @@ from covtsp.errors import CovtspError, CovtspInputError
 from covtsp.harness import solve
 from covtsp.instance import Instance
 from covtsp.solver import Budget, Capabilities, SolveResult, SolverOutput, Status, StopReason
+from covtsp.tsplib import read, read_tour, write, write_tour
 
 try:
     __version__ = _metadata.version("covtsp")
@@ -39,11 +40,3 @@ __all__ = [
     "__version__",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    # the TSPLIB reader loads on first use
-    if name in {"read", "write", "read_tour", "write_tour"}:
-        from covtsp import tsplib
-
-        return getattr(tsplib, name)
-    raise AttributeError(f"module 'covtsp' has no attribute {name!r}")

@@ -1,0 +1,859 @@
+"""TSPLIB reading and writing: ``.tsp`` / ``.atsp`` instances and ``.tour`` files.
+
+Reading follows the TSPLIB95 format description (Reinelt, 1995): a header of
+``KEY : VALUE`` lines, then data sections. Supported are TYPE TSP and ATSP (and
+TOUR for :func:`read_tour`), EDGE_WEIGHT_TYPE EXPLICIT in all nine matrix formats,
+and the 2D coordinate metrics EUC_2D, CEIL_2D, ATT, GEO, MAN_2D and MAX_2D computed
+exactly as the format description prescribes.
+
+Every problem with a file raises :class:`~covtsp.errors.TSPLIBError` naming the
+file, the line (where one applies), what was expected and what was found; no other
+exception escapes the readers.
+
+Writing always produces EXPLICIT FULL_MATRIX files whose numbers read back as the
+identical float64 matrix, and is atomic (a temporary file in the target's directory,
+then :func:`os.replace`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import secrets
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import TypeVar
+
+import numpy as np
+
+from covtsp.errors import InstanceError, TSPLIBError
+from covtsp.instance import Instance
+from covtsp.tour import validate_tour
+
+__all__ = [
+    "MAX_COORD_DIMENSION",
+    "dumps",
+    "loads",
+    "loads_tour",
+    "read",
+    "read_tour",
+    "write",
+    "write_tour",
+]
+
+MAX_COORD_DIMENSION = 10_000
+"""Largest DIMENSION accepted for coordinate types, whose n x n float64 matrix is
+computed in memory (10 000 nodes take 800 MB)."""
+
+_INSTANCE_TYPES = ("TSP", "ATSP")
+_OTHER_TYPES = ("TOUR", "CVRP", "SOP", "HCP")  # valid TSPLIB, but no instance we solve
+_FORMATS = (
+    "FULL_MATRIX",
+    "UPPER_ROW",
+    "LOWER_ROW",
+    "UPPER_COL",
+    "LOWER_COL",
+    "UPPER_DIAG_ROW",
+    "LOWER_DIAG_ROW",
+    "UPPER_DIAG_COL",
+    "LOWER_DIAG_COL",
+)
+# Of a symmetric matrix, the upper triangle read row by row is the lower triangle read
+# column by column, so two index orders serve all eight triangular formats.
+_UPPER_ROWWISE = {"UPPER_ROW", "UPPER_DIAG_ROW", "LOWER_COL", "LOWER_DIAG_COL"}
+_OTHER_WEIGHT_TYPES = ("EUC_3D", "MAN_3D", "MAX_3D", "GEOM", "XRAY1", "XRAY2", "SPECIAL")
+_DISPLAY_TYPES = ("COORD_DISPLAY", "TWOD_DISPLAY", "NO_DISPLAY")
+_ENUM_KEYS = {"TYPE", "EDGE_WEIGHT_TYPE", "EDGE_WEIGHT_FORMAT", "NODE_COORD_TYPE", "DISPLAY_DATA_TYPE"}
+_INSTANCE_SECTIONS = ("NODE_COORD_SECTION", "EDGE_WEIGHT_SECTION", "DISPLAY_DATA_SECTION")
+
+_LINE_RE = re.compile(r"([A-Za-z_]\w*)[ \t]*(?::[ \t]*(.*))?")
+# A data section ends at the next line holding a section keyword, EOF or a ``KEY :``
+# header line. The pattern starts with a literal newline, which lets the regex engine
+# skip through a megabyte of numbers quickly.
+_BOUNDARY_RE = re.compile(r"\n[ \t]*(?:[A-Za-z_]\w*_SECTION\b|EOF\b|[A-Za-z_]\w*[ \t]*:)", re.IGNORECASE)
+# numpy's string-to-float accepts all that Python's float() does ('1_000', non-ASCII
+# digits, 'infinity'); the error scan holds tokens to plain TSPLIB numbers.
+_NUMBER_RE = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+_PLAIN_CHARS = b"0123456789+- \t\n\v\f\r"  # all that integer-only data may hold
+_START_RE = re.compile(r"start_node[ \t]*=[ \t]*(\S*)", re.IGNORECASE)
+
+_T = TypeVar("_T")
+
+
+def _line_at(text: str, pos: int) -> int:
+    return text.count("\n", 0, pos) + 1
+
+
+@dataclass
+class _Section:
+    """A data section: its keyword at ``text[key_pos]``, its data ``text[start:stop]``.
+
+    Line numbers are counted only when an error message asks for them: counting is a
+    pass over the text that an error-free read does not need.
+    """
+
+    name: str
+    text: str = field(repr=False)
+    key_pos: int
+    start: int
+    stop: int
+
+    @cached_property
+    def body(self) -> str:
+        return self.text[self.start : self.stop]
+
+    @cached_property
+    def line(self) -> int:
+        """Line of the section keyword."""
+        return _line_at(self.text, self.key_pos)
+
+    @property
+    def end_line(self) -> int:
+        """Last line holding data (the keyword's line when there is none)."""
+        content = self.body.rstrip()
+        return self.line + 1 + content.count("\n") if content else self.line
+
+    def token_lines(self) -> np.ndarray:
+        """The line of every whitespace-separated token (for error messages)."""
+        counts = [len(line.split()) for line in self.body.split("\n")]
+        return np.repeat(np.arange(self.line + 1, self.line + 1 + len(counts)), counts)
+
+
+@dataclass
+class _Parsed:
+    """A scanned file: header values, where they were (text offsets), data sections."""
+
+    path: str
+    text: str = field(repr=False)
+    header: dict[str, str] = field(default_factory=dict)
+    where: dict[str, int] = field(default_factory=dict)
+    comments: list[tuple[int, str]] = field(default_factory=list)
+    sections: dict[str, _Section] = field(default_factory=dict)
+
+    def fail(self, message: str, line: int | None = None) -> TSPLIBError:
+        return TSPLIBError(message, self.path, line)
+
+    def line_of(self, key: str) -> int:
+        return _line_at(self.text, self.where[key])
+
+    def require(self, key: str, expected: str) -> str:
+        if key not in self.header:
+            # the header ends at the first section; point there (or at the last line)
+            first = min((s.key_pos for s in self.sections.values()), default=len(self.text.rstrip()))
+            message = f"missing {key}: expected '{key} : {expected}' in the header"
+            raise self.fail(message, _line_at(self.text, first))
+        return self.header[key]
+
+    def section(self, name: str, why: str) -> _Section:
+        if name not in self.sections:
+            line = _line_at(self.text, len(self.text.rstrip()))
+            raise self.fail(f"missing {name}: {why} needs it, but the file has none", line)
+        return self.sections[name]
+
+    def check_sections(self, allowed: Sequence[str], what: str) -> None:
+        # called after the TYPE check, so a CVRP file is refused for its type, not for
+        # its DEMAND_SECTION
+        for sec in self.sections.values():
+            if sec.name not in allowed:
+                message = f"unexpected {sec.name}: covtsp reads {', '.join(allowed)} in {what}"
+                raise self.fail(message, sec.line)
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def read(path: str | os.PathLike[str]) -> Instance:
+    """Read a TSPLIB TSP or ATSP file.
+
+    Parameters
+    ----------
+    path
+        The ``.tsp`` / ``.atsp`` file.
+
+    Returns
+    -------
+    Instance
+        Costs as float64 (diagonal 0), ``coords`` from DISPLAY_DATA_SECTION or else
+        NODE_COORD_SECTION, ``comment`` from the COMMENT lines, ``start`` from a
+        ``COMMENT : start_node=K`` line (K 1-based), and ``meta`` holding the header
+        fields as strings plus ``"source"`` (the path).
+
+    Raises
+    ------
+    TSPLIBError
+        For any problem with the file, with the file name and, where one applies,
+        the line.
+    """
+    name = os.fspath(path)
+    return loads(_read_text(name), name)
+
+
+def loads(text: str, path: str = "<string>") -> Instance:
+    """Parse TSPLIB TSP/ATSP text.
+
+    Parameters
+    ----------
+    text
+        The file's contents.
+    path
+        Where the text came from: named in error messages and ``meta["source"]``, and
+        the instance's name when the text has no NAME.
+
+    See :func:`read` for what the instance holds and what is raised.
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"loads() expects str, got {type(text).__name__}")
+    return _guarded(path, lambda: _build_instance(_scan(text, path)))
+
+
+def read_tour(path: str | os.PathLike[str]) -> np.ndarray:
+    """Read a TSPLIB ``.tour`` file.
+
+    Parameters
+    ----------
+    path
+        The ``.tour`` file (one tour, TOUR_SECTION ended by -1; DIMENSION, -1 and EOF
+        may be missing).
+
+    Returns
+    -------
+    numpy.ndarray
+        The tour as 0-based int64 node ids (TSPLIB files number nodes from 1).
+
+    Raises
+    ------
+    TSPLIBError
+        If the file is not one tour visiting nodes ``1..DIMENSION`` once each
+        (without DIMENSION, ``1..`` the number of ids).
+    """
+    name = os.fspath(path)
+    return loads_tour(_read_text(name), name)
+
+
+def loads_tour(text: str, path: str = "<string>") -> np.ndarray:
+    """Parse TSPLIB tour text (``path`` names it in messages); see :func:`read_tour`."""
+    if not isinstance(text, str):
+        raise TypeError(f"loads_tour() expects str, got {type(text).__name__}")
+    return _guarded(path, lambda: _build_tour(_scan(text, path)))
+
+
+def _guarded(path: str, parse: Callable[[], _T]) -> _T:
+    """Run ``parse`` so that only TSPLIBError leaves it.
+
+    The parser checks all it knows to check; this backstop keeps the promise that no
+    raw Python exception escapes for whatever it missed.
+    """
+    try:
+        return parse()
+    except TSPLIBError:
+        raise
+    except InstanceError as exc:
+        raise TSPLIBError(exc.message, path) from exc
+    except MemoryError:
+        raise TSPLIBError("not enough memory to hold this instance", path) from None
+    except (ValueError, LookupError, ArithmeticError) as exc:
+        raise TSPLIBError(f"could not parse the file ({type(exc).__name__}: {exc})", path) from exc
+
+
+def _read_text(path: str) -> str:
+    """Return the file's text, refusing directories, missing and binary files."""
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+    except IsADirectoryError:
+        raise TSPLIBError("is a directory, expected a TSPLIB file", path) from None
+    except FileNotFoundError:
+        raise TSPLIBError("no such file", path) from None
+    except OSError as exc:
+        raise TSPLIBError(f"cannot read the file: {exc.strerror or exc}", path) from None
+    except MemoryError:
+        raise TSPLIBError("file too large to read into memory", path) from None
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        line = data.count(b"\n", 0, nul) + 1
+        raise TSPLIBError("not a text TSPLIB file: found a NUL byte (binary data)", path, line)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        message = f"not a text TSPLIB file: byte 0x{data[exc.start]:02x} is not valid UTF-8 text"
+        raise TSPLIBError(message, path, line) from None
+
+
+def _scan(text: str, path: str) -> _Parsed:
+    """Split ``text`` into header fields and data sections, checking the header syntax."""
+    text = text.removeprefix("\ufeff")
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    parsed = _Parsed(path, text)
+    if "\x00" in text:
+        raise parsed.fail("not a text TSPLIB file: found a NUL character", _line_at(text, text.find("\x00")))
+    if not text or text.isspace():
+        raise parsed.fail("empty file: expected a TSPLIB header such as 'NAME : ...' and 'TYPE : ...'")
+    pos, size = 0, len(text)
+    while pos < size:
+        end = text.find("\n", pos)
+        if end < 0:
+            end = size
+        stripped = text[pos:end].strip()
+        m = _LINE_RE.fullmatch(stripped)
+        key, value = (m[1].upper(), m[2]) if m else ("", None)
+        if key == "EOF":
+            break  # EOF ends the data; whatever follows it is not read
+        if key.endswith("_SECTION"):
+            if value:
+                message = f"expected nothing after {key} on its line, found {value!r}"
+                raise parsed.fail(message, _line_at(text, pos))
+            if key in parsed.sections:
+                first = parsed.sections[key].line
+                raise parsed.fail(f"{key} given twice (first at line {first})", _line_at(text, pos))
+            b = _BOUNDARY_RE.search(text, end)
+            stop = b.start() + 1 if b else size
+            parsed.sections[key] = _Section(key, text, pos, min(end + 1, size), stop)
+            pos = stop
+            continue
+        if stripped:
+            if value is None:
+                message = f"expected a header line 'KEY : VALUE' or a section keyword, found {stripped!r}"
+                raise parsed.fail(message, _line_at(text, pos))
+            _add_header(parsed, key, value, pos)
+        pos = end + 1
+    return parsed
+
+
+def _add_header(parsed: _Parsed, key: str, value: str, pos: int) -> None:
+    if key == "COMMENT":
+        # repeated COMMENT lines are how multi-line comments are written
+        parsed.comments.append((pos, value))
+        return
+    if key in _ENUM_KEYS:
+        value = value.upper()
+    old = parsed.header.get(key)
+    if old is not None and old != value:
+        message = f"{key} given twice with different values: {old!r} at line {parsed.line_of(key)}, "
+        message += f"now {value!r}"
+        raise parsed.fail(message, _line_at(parsed.text, pos))
+    parsed.header[key] = value
+    parsed.where.setdefault(key, pos)
+
+
+def _dimension(parsed: _Parsed, minimum: int) -> int:
+    raw = parsed.require("DIMENSION", "<number of nodes>")
+    line = parsed.line_of("DIMENSION")
+    if not re.fullmatch(r"[+-]?\d+", raw):
+        raise parsed.fail(f"DIMENSION: expected a whole number of nodes, found {raw!r}", line)
+    n = int(raw)
+    if n < minimum:
+        raise parsed.fail(f"DIMENSION: expected at least {minimum} nodes, found {n}", line)
+    return n
+
+
+def _choice(parsed: _Parsed, key: str, allowed: Sequence[str], unsupported: Sequence[str] = ()) -> str:
+    """Return the header value of ``key`` after checking it is one of ``allowed``."""
+    value = parsed.require(key, " | ".join(allowed))
+    if value not in allowed:
+        kind = "unsupported" if value in unsupported else "unknown"
+        message = f"{kind} {key} {value!r}: expected one of {', '.join(allowed)}"
+        raise parsed.fail(message, parsed.line_of(key))
+    return value
+
+
+def _build_instance(parsed: _Parsed) -> Instance:
+    kind = parsed.header.get("TYPE")
+    if kind in _OTHER_TYPES:
+        hint = " (tour files are read with read_tour)" if kind == "TOUR" else ""
+        message = f"unsupported TYPE {kind!r}{hint}: covtsp reads instances of TYPE TSP and ATSP"
+        raise parsed.fail(message, parsed.line_of("TYPE"))
+    kind = _choice(parsed, "TYPE", _INSTANCE_TYPES)
+    n = _dimension(parsed, minimum=2)
+    weight_type = _choice(parsed, "EDGE_WEIGHT_TYPE", ("EXPLICIT", *_METRICS), _OTHER_WEIGHT_TYPES)
+    parsed.check_sections(_INSTANCE_SECTIONS, "TSP/ATSP files (TOUR_SECTION in tour files)")
+    if "NODE_COORD_TYPE" in parsed.header:
+        _choice(parsed, "NODE_COORD_TYPE", ("TWOD_COORDS",), ("THREED_COORDS", "NO_COORDS"))
+    if "DISPLAY_DATA_TYPE" in parsed.header:
+        _choice(parsed, "DISPLAY_DATA_TYPE", _DISPLAY_TYPES)
+
+    node_xy = None
+    if weight_type == "EXPLICIT":
+        if "EDGE_WEIGHT_FORMAT" not in parsed.header:
+            formats = ", ".join(_FORMATS)
+            message = f"EDGE_WEIGHT_TYPE EXPLICIT needs 'EDGE_WEIGHT_FORMAT : <format>', one of {formats}"
+            raise parsed.fail(message, parsed.line_of("EDGE_WEIGHT_TYPE"))
+        fmt = _choice(parsed, "EDGE_WEIGHT_FORMAT", _FORMATS, ("FUNCTION",))
+        costs = _explicit(parsed, parsed.section("EDGE_WEIGHT_SECTION", "EDGE_WEIGHT_TYPE EXPLICIT"), n, fmt)
+    else:
+        if "EDGE_WEIGHT_SECTION" in parsed.sections:
+            message = (
+                f"EDGE_WEIGHT_SECTION given, but EDGE_WEIGHT_TYPE {weight_type} "
+                "computes the weights from coordinates"
+            )
+            raise parsed.fail(message, parsed.sections["EDGE_WEIGHT_SECTION"].line)
+        if n > MAX_COORD_DIMENSION:
+            message = (
+                f"DIMENSION {n} exceeds the limit of {MAX_COORD_DIMENSION} nodes for coordinate types "
+                f"(the {weight_type} matrix is computed in full)"
+            )
+            raise parsed.fail(message, parsed.line_of("DIMENSION"))
+        node_xy = _coords(parsed, parsed.section("NODE_COORD_SECTION", f"EDGE_WEIGHT_TYPE {weight_type}"), n)
+        costs = _metric_matrix(weight_type, node_xy)
+    if node_xy is None and "NODE_COORD_SECTION" in parsed.sections:
+        node_xy = _coords(parsed, parsed.sections["NODE_COORD_SECTION"], n)
+    display = parsed.sections.get("DISPLAY_DATA_SECTION")
+
+    comment, start = _comment_and_start(parsed, n)
+    meta = dict(parsed.header)
+    if parsed.comments:
+        meta["COMMENT"] = "\n".join(v for _, v in parsed.comments)
+    meta["source"] = parsed.path
+    inst = Instance(
+        name=parsed.header.get("NAME", Path(parsed.path).stem),
+        costs=costs,
+        start=start,
+        # display data is what the file asks plots to show; node coordinates otherwise
+        coords=node_xy if display is None else _coords(parsed, display, n),
+        comment=comment,
+        meta=meta,
+    )
+    if kind == "TSP" and not inst.is_symmetric:
+        i, j = np.argwhere(inst.costs != inst.costs.T)[0]
+        message = (
+            f"TYPE TSP needs a symmetric matrix, found weight({i + 1},{j + 1}) = {inst.costs[i, j]:g} "
+            f"but weight({j + 1},{i + 1}) = {inst.costs[j, i]:g} (use TYPE ATSP)"
+        )
+        raise parsed.fail(message, parsed.line_of("TYPE"))
+    return inst
+
+
+def _comment_and_start(parsed: _Parsed, n: int) -> tuple[str, int]:
+    """Split the COMMENT lines into free text and the ``start_node=K`` convention."""
+    lines: list[str] = []
+    start, start_line = None, 0
+    for pos, text in parsed.comments:
+        m = _START_RE.fullmatch(text)
+        if m is None:
+            lines.append(text)
+            continue
+        line = _line_at(parsed.text, pos)
+        if not m[1].isdigit() or not 1 <= int(m[1]) <= n:
+            raise parsed.fail(f"COMMENT start_node: expected a node number 1..{n}, found {m[1]!r}", line)
+        if start is not None and start != int(m[1]) - 1:
+            message = f"start_node given twice with different values (first at line {start_line})"
+            raise parsed.fail(message, line)
+        start, start_line = int(m[1]) - 1, line
+    return "\n".join(lines), start or 0
+
+
+# ------------------------------------------------------------------ numeric sections
+
+
+def _numbers(parsed: _Parsed, sec: _Section) -> np.ndarray:
+    """All numbers of a section as one float64 array, or an error naming the bad token's line."""
+    body = sec.body
+    # One vectorised conversion of the whole section; the scan token by token below
+    # runs only to find and report the offending token.
+    if body.isascii():
+        values = _plain_integers(body)
+        if values is not None:
+            return values
+        if "_" not in body:
+            try:
+                values = np.array(body.split(), dtype=np.float64)
+            except ValueError:
+                pass
+            else:
+                if np.isfinite(values).all():
+                    return values
+    for offset, line in enumerate(body.split("\n")):
+        for token in line.split():
+            try:
+                finite = math.isfinite(float(token))
+            except ValueError:
+                finite = True  # not a number at all
+            if not (finite and _NUMBER_RE.fullmatch(token)):
+                expected = "a number" if finite else "a finite number"
+                raise parsed.fail(f"{sec.name}: expected {expected}, found {token!r}", sec.line + 1 + offset)
+    raise parsed.fail(f"{sec.name}: could not read the numbers", sec.line)  # pragma: no cover
+
+
+def _plain_integers(body: str) -> np.ndarray | None:
+    """Parse whitespace-separated integers (what most TSPLIB files hold) in numpy.
+
+    Works on the bytes: digit runs are found from the edges of a digit mask and their
+    values built digit by digit from the right, a few array operations per digit
+    position. That is several times faster than ``np.array(body.split(), float)``,
+    which makes a Python string per number. Returns None when the text holds anything
+    else (a decimal point, an exponent, a misplaced sign, a letter, 16+ digits),
+    leaving it to the general parser.
+    """
+    raw = body.encode("ascii")
+    if raw.translate(None, _PLAIN_CHARS):
+        return None
+    # blanks at both ends give every run of digits an edge on either side
+    b = np.frombuffer(b" " + raw + b" ", dtype=np.uint8)
+    edges = np.diff(((b - 48) < 10).view(np.int8))  # uint8 wraps below '0': one comparison
+    starts = np.flatnonzero(edges == 1) + 1
+    ends = np.flatnonzero(edges == -1)  # last digit of each run
+    minus = None
+    if b"-" in raw or b"+" in raw:
+        signs = np.flatnonzero((b == 45) | (b == 43))
+        before, after = b[signs - 1], b[signs + 1]
+        # a sign must open a token: whitespace before it, a digit after it
+        if not (((before == 32) | ((before - 9) < 5)) & ((after - 48) < 10)).all():
+            return None
+        minus = np.searchsorted(starts, signs[b[signs] == 45] + 1)
+    if starts.size == 0:
+        return np.empty(0)
+    lengths = ends - starts + 1
+    longest = int(lengths.max())
+    if longest > 15:  # 16+ digits may not be exact this way; the general parser rounds right
+        return None
+    values = (b[ends] - 48).astype(np.float64)
+    for k in range(1, longest):
+        # the k-th digit from the right where the run has one (the mask hides the rest);
+        # every partial sum is an integer below 2**53, so the result is exact
+        values += (b[ends - k] - 48) * ((lengths > k) * 10.0**k)
+    if minus is not None:
+        values[minus] *= -1
+    return values
+
+
+def _explicit(parsed: _Parsed, sec: _Section, n: int, fmt: str) -> np.ndarray:
+    """Build the n x n matrix of an EDGE_WEIGHT_SECTION in format ``fmt``."""
+    values = _numbers(parsed, sec)
+    diag = "DIAG" in fmt
+    expected = n * n if fmt == "FULL_MATRIX" else n * (n + 1) // 2 if diag else n * (n - 1) // 2
+    # checked before any n x n allocation, so an absurd DIMENSION fails here
+    if values.size != expected:
+        # too long: point at the first number too many; truncated: at the last one read
+        line = int(sec.token_lines()[min(expected, values.size - 1)]) if values.size else sec.line
+        message = f"{sec.name}: expected {expected} numbers for DIMENSION {n} {fmt}, found {values.size}"
+        raise parsed.fail(message, line)
+    if fmt == "FULL_MATRIX":
+        return values.reshape(n, n)
+    if fmt in _UPPER_ROWWISE:
+        rows, cols = np.triu_indices(n, 0 if diag else 1)
+    else:
+        rows, cols = np.tril_indices(n, 0 if diag else -1)
+    costs = np.zeros((n, n))
+    costs[rows, cols] = values
+    costs[cols, rows] = values
+    return costs
+
+
+def _coords(parsed: _Parsed, sec: _Section, n: int) -> np.ndarray:
+    """Read a NODE_COORD_SECTION / DISPLAY_DATA_SECTION (``node x y`` lines) into (n, 2)."""
+    for offset, line in enumerate(sec.body.split("\n")):
+        fields = line.split()
+        if fields and len(fields) != 3:
+            message = f"{sec.name}: expected 3 fields 'node x y', found {len(fields)}: {line.strip()!r}"
+            raise parsed.fail(message, sec.line + 1 + offset)
+    table = _numbers(parsed, sec).reshape(-1, 3)
+    ids = _node_ids(parsed, sec, table[:, 0], n, stride=3)
+    xy = np.empty((n, 2))
+    xy[ids - 1] = table[:, 1:]
+    return xy
+
+
+def _node_ids(parsed: _Parsed, sec: _Section, ids: np.ndarray, n: int, stride: int) -> np.ndarray:
+    """Check that ``ids`` are the node numbers 1..n, each once; return them as int64.
+
+    ``ids[k]`` is token ``k * stride`` of ``sec``, which is how errors find their line.
+    """
+
+    def fail(message: str, k: int) -> TSPLIBError:
+        return parsed.fail(f"{sec.name}: {message}", int(sec.token_lines()[k * stride]))
+
+    bad = np.flatnonzero(ids != np.floor(ids))
+    if bad.size:
+        raise fail(f"expected a whole node number, found {ids[bad[0]]:g}", bad[0])
+    bad = np.flatnonzero((ids < 1) | (ids > n))
+    if bad.size:
+        raise fail(f"node {ids[bad[0]]:.0f} is out of range 1..{n}", bad[0])
+    ids = ids.astype(np.int64)
+    order = np.argsort(ids, kind="stable")
+    ranked = ids[order]
+    repeats = np.flatnonzero(ranked[1:] == ranked[:-1])
+    if repeats.size:
+        k = int(order[repeats + 1].min())  # the first repetition in file order
+        earlier = int(sec.token_lines()[int(np.flatnonzero(ids == ids[k])[0]) * stride])
+        raise fail(f"node {ids[k]} appears twice (first at line {earlier})", k)
+    if ids.size < n:
+        # the ids are distinct and within 1..n, so the first gap in the sorted ids is missing
+        gaps = np.flatnonzero(ranked != np.arange(1, ids.size + 1))
+        missing = int(gaps[0]) + 1 if gaps.size else ids.size + 1
+        message = (
+            f"{sec.name}: expected {n} nodes for DIMENSION {n}, "
+            f"found {ids.size} (node {missing} is missing)"
+        )
+        raise parsed.fail(message, sec.end_line)
+    return ids
+
+
+# ------------------------------------------------------------------ coordinate metrics
+# Each metric takes the coordinates of rows (a) and columns (b) of a block, broadcast.
+
+
+def _nint(x: np.ndarray) -> np.ndarray:
+    # TSPLIB's nint(x) = (int)(x + 0.5); all arguments here are >= 0, so floor == int
+    return np.floor(x + 0.5)
+
+
+def _euc_2d(xa: np.ndarray, ya: np.ndarray, xb: np.ndarray, yb: np.ndarray) -> np.ndarray:
+    dx, dy = xa - xb, ya - yb
+    return _nint(np.sqrt(dx * dx + dy * dy))
+
+
+def _ceil_2d(xa: np.ndarray, ya: np.ndarray, xb: np.ndarray, yb: np.ndarray) -> np.ndarray:
+    dx, dy = xa - xb, ya - yb
+    return np.ceil(np.sqrt(dx * dx + dy * dy))
+
+
+def _man_2d(xa: np.ndarray, ya: np.ndarray, xb: np.ndarray, yb: np.ndarray) -> np.ndarray:
+    return _nint(np.abs(xa - xb) + np.abs(ya - yb))
+
+
+def _max_2d(xa: np.ndarray, ya: np.ndarray, xb: np.ndarray, yb: np.ndarray) -> np.ndarray:
+    # max(nint(|dx|), nint(|dy|)) in the spec, the same as nint(max(...)): nint is monotone
+    return _nint(np.maximum(np.abs(xa - xb), np.abs(ya - yb)))
+
+
+def _att(xa: np.ndarray, ya: np.ndarray, xb: np.ndarray, yb: np.ndarray) -> np.ndarray:
+    # pseudo-Euclidean distance of att48/att532: rounded up unless exact
+    dx, dy = xa - xb, ya - yb
+    r = np.sqrt((dx * dx + dy * dy) / 10.0)
+    t = _nint(r)
+    return np.where(t < r, t + 1.0, t)
+
+
+def _geo_radians(v: np.ndarray) -> np.ndarray:
+    # DDD.MM (degrees, then minutes) to radians with TSPLIB's PI; the degrees are
+    # truncated toward zero (int(x)), as in the reference implementations
+    deg = np.trunc(v)
+    return 3.141592 * (deg + 5.0 * (v - deg) / 3.0) / 180.0
+
+
+def _geo(lat_a: np.ndarray, lon_a: np.ndarray, lat_b: np.ndarray, lon_b: np.ndarray) -> np.ndarray:
+    q1 = np.cos(lon_a - lon_b)
+    q2 = np.cos(lat_a - lat_b)
+    q3 = np.cos(lat_a + lat_b)
+    # rounding can push the argument a hair outside [-1, 1], where acos is NaN
+    arg = np.clip(0.5 * ((1.0 + q1) * q2 - (1.0 - q1) * q3), -1.0, 1.0)
+    return np.trunc(6378.388 * np.arccos(arg) + 1.0)
+
+
+_METRICS: dict[str, Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]] = {
+    "EUC_2D": _euc_2d,
+    "CEIL_2D": _ceil_2d,
+    "ATT": _att,
+    "GEO": _geo,
+    "MAN_2D": _man_2d,
+    "MAX_2D": _max_2d,
+}
+
+
+def _metric_matrix(weight_type: str, xy: np.ndarray) -> np.ndarray:
+    """The n x n matrix of a coordinate metric, computed in blocks of rows.
+
+    Blocks bound the temporaries to a few arrays of about a million entries, so a
+    10 000-node instance needs little beyond its 800 MB result.
+    """
+    a, b = xy[:, 0], xy[:, 1]
+    if weight_type == "GEO":
+        a, b = _geo_radians(a), _geo_radians(b)
+    metric = _METRICS[weight_type]
+    n = xy.shape[0]
+    costs = np.empty((n, n))
+    block = max(1, (1 << 20) // n)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow shows as inf, which Instance refuses
+        for lo in range(0, n, block):
+            hi = min(n, lo + block)
+            costs[lo:hi] = metric(a[lo:hi, None], b[lo:hi, None], a[None, :], b[None, :])
+    return costs
+
+
+# --------------------------------------------------------------------------- tours
+
+
+def _build_tour(parsed: _Parsed) -> np.ndarray:
+    kind = parsed.header.get("TYPE")
+    if kind is not None and kind != "TOUR":
+        raise parsed.fail(f"expected TYPE TOUR in a tour file, found {kind!r}", parsed.line_of("TYPE"))
+    parsed.check_sections(("TOUR_SECTION",), "tour files")
+    sec = parsed.section("TOUR_SECTION", "a tour file")
+    values = _numbers(parsed, sec)
+    stop = np.flatnonzero(values == -1)
+    if stop.size:
+        k = int(stop[0])
+        if k + 1 < values.size:
+            message = (
+                "TOUR_SECTION: expected EOF after the tour's closing -1 (one tour per file), "
+                f"found {values[k + 1]:g}"
+            )
+            raise parsed.fail(message, int(sec.token_lines()[k + 1]))
+        values = values[:k]
+    if values.size == 0:
+        raise parsed.fail("TOUR_SECTION: expected node numbers, found none", sec.line)
+    # DIMENSION is optional here: a tour without it is a permutation of 1..its length
+    n = _dimension(parsed, minimum=1) if "DIMENSION" in parsed.header else values.size
+    return _node_ids(parsed, sec, values, n, stride=1) - 1
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def dumps(instance: Instance) -> str:
+    """Return ``instance`` as TSPLIB text (EXPLICIT FULL_MATRIX).
+
+    TYPE is TSP when the matrix is symmetric, else ATSP. Each line of the comment
+    becomes a COMMENT line (without its leading and trailing blanks), a start node
+    other than 0 a ``COMMENT : start_node=K`` line, and coordinates a
+    DISPLAY_DATA_SECTION. Numbers are written so that :func:`loads` gives back the
+    identical float64 values: integral ones as integers, others as their shortest
+    round-trip ``repr``.
+
+    Parameters
+    ----------
+    instance
+        The instance to write; ``meta`` is not written.
+
+    Raises
+    ------
+    TSPLIBError
+        If the name spans several lines or the coordinates are not finite.
+    """
+    out = [f"NAME : {_one_line(instance.name)}"]
+    # a start_node line in the text would set the start on reading; instance.start decides
+    out += (f"COMMENT : {c}".rstrip() for c in _comment_lines(instance.comment) if not _START_RE.fullmatch(c))
+    if instance.start:
+        out.append(f"COMMENT : start_node={instance.start + 1}")
+    out += [
+        f"TYPE : {'TSP' if instance.is_symmetric else 'ATSP'}",
+        f"DIMENSION : {instance.n}",
+        "EDGE_WEIGHT_TYPE : EXPLICIT",
+        "EDGE_WEIGHT_FORMAT : FULL_MATRIX",
+    ]
+    if instance.coords is not None:
+        if not np.isfinite(instance.coords).all():
+            raise TSPLIBError(f"instance {instance.name!r}: coordinates must be finite to be written")
+        out.append("DISPLAY_DATA_TYPE : TWOD_DISPLAY")
+    out.append("EDGE_WEIGHT_SECTION")
+    out += (" ".join(row) for row in _format_rows(instance.costs))
+    if instance.coords is not None:
+        out.append("DISPLAY_DATA_SECTION")
+        out += (f"{i} {x} {y}" for i, (x, y) in enumerate(_format_rows(instance.coords), start=1))
+    out.append("EOF\n")
+    return "\n".join(out)
+
+
+def _one_line(name: str) -> str:
+    if "\n" in name or "\r" in name:
+        raise TSPLIBError(f"NAME must be one line, found {name!r}")
+    return name
+
+
+def _comment_lines(comment: str) -> list[str]:
+    text = comment.replace("\r\n", "\n").replace("\r", "\n")
+    return [line.strip() for line in text.split("\n")] if text else []
+
+
+def _format_rows(a: np.ndarray) -> list[list[str]]:
+    """Each row of ``a`` as strings that parse back to the identical float64 values."""
+    integral = bool(a.size) and np.abs(a).max() < 2**53 and np.array_equal(a, np.trunc(a))
+    if integral and not np.signbit(a[a == 0]).any():  # -0.0 needs its sign: see _format_number
+        return [list(map(str, row)) for row in a.astype(np.int64).tolist()]
+    return [[_format_number(v) for v in row] for row in a.tolist()]
+
+
+def _format_number(v: float) -> str:
+    # -0.0 keeps its repr, so that the sign bit survives the round trip
+    if v.is_integer() and abs(v) < 2**53 and not (v == 0 and math.copysign(1.0, v) < 0):
+        return str(int(v))
+    return repr(v)
+
+
+def write(instance: Instance, path: str | os.PathLike[str]) -> None:
+    """Write ``instance`` to ``path`` as TSPLIB text (see :func:`dumps`), atomically.
+
+    Parameters
+    ----------
+    instance
+        The instance to write.
+    path
+        The target file, replaced if it exists.
+
+    Raises
+    ------
+    TSPLIBError
+        If the instance cannot be written as TSPLIB or the file cannot be written;
+        nothing is left behind then.
+    """
+    target = os.fspath(path)
+    try:
+        text = dumps(instance)
+    except TSPLIBError as exc:
+        raise TSPLIBError(exc.message, target) from None
+    _atomic_write(target, text)
+
+
+def write_tour(
+    tour: Sequence[int] | np.ndarray, path: str | os.PathLike[str], *, name: str, comment: str = ""
+) -> None:
+    """Write a tour of 0-based node ids as a TSPLIB ``.tour`` file (1-based), atomically.
+
+    Parameters
+    ----------
+    tour
+        A permutation of ``0..n-1``.
+    path
+        The target file, replaced if it exists.
+    name
+        The NAME line.
+    comment
+        Free text; each line becomes a COMMENT line.
+
+    Raises
+    ------
+    TourError
+        If ``tour`` is not a permutation of ``0..len(tour)-1``.
+    TSPLIBError
+        If ``name`` spans several lines or the file cannot be written.
+    """
+    target = os.fspath(path)
+    t = validate_tour(tour, len(tour))
+    try:
+        out = [f"NAME : {_one_line(name)}"]
+    except TSPLIBError as exc:
+        raise TSPLIBError(exc.message, target) from None
+    out += (f"COMMENT : {c}".rstrip() for c in _comment_lines(comment))
+    out += ["TYPE : TOUR", f"DIMENSION : {t.size}", "TOUR_SECTION"]
+    out += [*map(str, (t + 1).tolist()), "-1", "EOF\n"]
+    _atomic_write(target, "\n".join(out))
+
+
+def _atomic_write(target: str, text: str) -> None:
+    """Write ``text`` to a temporary file beside ``target``, then rename it over ``target``.
+
+    The rename is atomic on POSIX and Windows, so readers see the old file or the
+    complete new one, and a failure part-way leaves no half-written file.
+    """
+    directory = os.path.dirname(os.path.abspath(target))
+    tmp = os.path.join(directory, f".{os.path.basename(target)}.{secrets.token_hex(6)}.tmp")
+    try:
+        # os.open applies the umask to 0o666, so the file gets the usual permissions
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        with open(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException as exc:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        if isinstance(exc, OSError):
+            raise TSPLIBError(f"cannot write the file: {exc.strerror or exc}", target) from None
+        raise

@@ -1,0 +1,9 @@
+NAME : coords_missing_node
+TYPE : TSP
+DIMENSION : 4
+EDGE_WEIGHT_TYPE : EUC_2D
+NODE_COORD_SECTION
+1 0 0
+2 3 4
+4 1 1
+EOF

@@ -1,0 +1,10 @@
+NAME : coords_non_numeric
+TYPE : TSP
+DIMENSION : 4
+EDGE_WEIGHT_TYPE : EUC_2D
+NODE_COORD_SECTION
+1 0 0
+2 3 four
+3 6 8
+4 1 1
+EOF

@@ -1,0 +1,10 @@
+NAME : coords_too_many_fields
+TYPE : TSP
+DIMENSION : 4
+EDGE_WEIGHT_TYPE : EUC_2D
+NODE_COORD_SECTION
+1 0 0
+2 3 4 5
+3 6 8
+4 1 1
+EOF

@@ -1,0 +1,9 @@
+NAME : undecodable_bytes
+TYPE : TSP
+COMMENT : Grötschel in Latin-1
+DIMENSION : 2
+EDGE_WEIGHT_TYPE : EUC_2D
+NODE_COORD_SECTION
+1 0 0
+2 3 4
+EOF

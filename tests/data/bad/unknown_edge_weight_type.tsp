@@ -1,0 +1,10 @@
+NAME : unknown_edge_weight_type
+TYPE : TSP
+DIMENSION : 4
+EDGE_WEIGHT_TYPE : EUC_4D
+NODE_COORD_SECTION
+1 0 0
+2 3 4
+3 6 8
+4 1 1
+EOF

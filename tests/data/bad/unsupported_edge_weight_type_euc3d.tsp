@@ -1,0 +1,10 @@
+NAME : unsupported_edge_weight_type_euc3d
+TYPE : TSP
+DIMENSION : 4
+EDGE_WEIGHT_TYPE : EUC_3D
+NODE_COORD_SECTION
+1 0 0 0
+2 3 4 0
+3 6 8 0
+4 1 1 1
+EOF

@@ -1,0 +1,17 @@
+NAME : repeated_comments
+COMMENT : first line of the comment
+TYPE : TSP
+COMMENT : second line: with a colon
+DIMENSION : 4
+TYPE : TSP
+
+EDGE_WEIGHT_TYPE : EUC_2D
+NODE_COORD_TYPE : TWOD_COORDS
+DISPLAY_DATA_TYPE : COORD_DISPLAY
+NODE_COORD_SECTION
+1 0 0   
+2 3 4
+
+3 6 8
+4 0 8
+EOF

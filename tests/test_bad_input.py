@@ -1,0 +1,200 @@
+"""Malformed input: every file in tests/data/bad must be refused with a TSPLIBError that
+names the file and the line, both by the reader and through the CLI (exit code 2, one
+``covtsp: error:`` line, no traceback, no output file).
+
+Each file holds one kind of fault and is named after it. ``EXPECTED`` lists, for each,
+the line the error must point at (None where no line applies) and a fragment of the
+message; a new file in tests/data/bad without an entry here fails the suite.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from covtsp import tsplib
+from covtsp.errors import TSPLIBError
+
+BAD = Path(__file__).parent / "data" / "bad"
+MISSING = BAD / "does_not_exist.atsp"  # deliberately absent
+# 4 nodes, like the bad tours: through the CLI they are read as its initial tour
+GOOD_INSTANCE = Path(__file__).parent / "data" / "good" / "repeated_comments.tsp"
+
+EXPECTED: dict[str, tuple[int | None, str]] = {
+    # matrices
+    "truncated_matrix.atsp": (11, "expected 16 numbers for DIMENSION 4 FULL_MATRIX, found 15"),
+    "too_long_matrix.atsp": (12, "expected 16 numbers for DIMENSION 4 FULL_MATRIX, found 17"),
+    "non_numeric_weight.atsp": (9, "expected a number, found 'abc'"),
+    "nan_weight.atsp": (9, "expected a finite number, found 'nan'"),
+    "inf_weight.atsp": (10, "expected a finite number, found 'inf'"),
+    "overflowing_weight.atsp": (10, "expected a finite number, found '1e999'"),
+    "underscore_weight.atsp": (10, "expected a number, found '1_000'"),
+    "numbers_without_section_keyword.atsp": (6, "or a section keyword, found '0 1 2'"),
+    "data_on_section_line.atsp": (6, "expected nothing after EDGE_WEIGHT_SECTION on its line"),
+    "duplicate_section.atsp": (9, "EDGE_WEIGHT_SECTION given twice (first at line 6)"),
+    "tsp_with_asymmetric_matrix.tsp": (2, "TYPE TSP needs a symmetric matrix"),
+    # DIMENSION
+    "dimension_missing.atsp": (5, "missing DIMENSION"),
+    "dimension_empty.atsp": (4, "DIMENSION: expected a whole number of nodes, found ''"),
+    "dimension_non_integer.atsp": (4, "DIMENSION: expected a whole number of nodes, found '4.5'"),
+    "dimension_not_a_number.atsp": (4, "DIMENSION: expected a whole number of nodes, found 'four'"),
+    "dimension_negative.atsp": (4, "DIMENSION: expected at least 2 nodes, found -4"),
+    "dimension_zero.atsp": (4, "DIMENSION: expected at least 2 nodes, found 0"),
+    "dimension_one.atsp": (4, "DIMENSION: expected at least 2 nodes, found 1"),
+    "dimension_huge.atsp": (11, "expected 1000000000000000000000000 numbers for DIMENSION 1000000000000"),
+    "dimension_huge_coords.tsp": (3, "DIMENSION 20000 exceeds the limit of 10000 nodes"),
+    # header fields
+    "missing_type.atsp": (5, "missing TYPE"),
+    "unknown_type.tsp": (2, "unknown TYPE 'TSPX': expected one of TSP, ATSP"),
+    "unsupported_type_cvrp.vrp": (2, "unsupported TYPE 'CVRP': covtsp reads instances of TYPE TSP and ATSP"),
+    "unsupported_type_sop.sop": (2, "unsupported TYPE 'SOP': covtsp reads instances of TYPE TSP and ATSP"),
+    "unsupported_type_hcp.hcp": (2, "unsupported TYPE 'HCP': covtsp reads instances of TYPE TSP and ATSP"),
+    "tour_file_given_as_instance.atsp": (2, "unsupported TYPE 'TOUR' (tour files are read with read_tour)"),
+    "missing_edge_weight_type.atsp": (5, "missing EDGE_WEIGHT_TYPE"),
+    "unknown_edge_weight_type.tsp": (4, "unknown EDGE_WEIGHT_TYPE 'EUC_4D': expected one of EXPLICIT"),
+    "unsupported_edge_weight_type_euc3d.tsp": (4, "unsupported EDGE_WEIGHT_TYPE 'EUC_3D'"),
+    "explicit_without_format.atsp": (4, "EDGE_WEIGHT_TYPE EXPLICIT needs 'EDGE_WEIGHT_FORMAT : <format>'"),
+    "unknown_edge_weight_format.atsp": (5, "unknown EDGE_WEIGHT_FORMAT 'FULL_MATRIXX': expected one of"),
+    "function_format_with_explicit.atsp": (5, "unsupported EDGE_WEIGHT_FORMAT 'FUNCTION'"),
+    "display_data_bad_type.atsp": (7, "unknown DISPLAY_DATA_TYPE 'THREED_DISPLAY'"),
+    "stray_header_line.tsp": (4, "found 'this line is not a header field'"),
+    "header_without_colon.tsp": (3, "expected a header line 'KEY : VALUE' or a section keyword, found 'DIM"),
+    "conflicting_keys.tsp": (4, "DIMENSION given twice with different values: '4' at line 3, now '5'"),
+    "conflicting_start_node.atsp": (5, "start_node given twice with different values (first at line 3)"),
+    "start_node_out_of_range.atsp": (4, "COMMENT start_node: expected a node number 1..3, found '9'"),
+    # sections
+    "missing_edge_weight_section.atsp": (6, "missing EDGE_WEIGHT_SECTION"),
+    "missing_node_coord_section.tsp": (5, "missing NODE_COORD_SECTION"),
+    "unknown_section.atsp": (10, "unexpected FIXED_EDGES_SECTION"),
+    "weights_with_coordinate_type.tsp": (8, "EDGE_WEIGHT_SECTION given, but EDGE_WEIGHT_TYPE EUC_2D"),
+    # coordinates
+    "coords_missing_node.tsp": (8, "expected 4 nodes for DIMENSION 4, found 3 (node 3 is missing)"),
+    "coords_empty_section.tsp": (5, "expected 4 nodes for DIMENSION 4, found 0"),
+    "coords_duplicate_id.tsp": (8, "node 2 appears twice (first at line 7)"),
+    "coords_id_out_of_range.tsp": (8, "node 5 is out of range 1..4"),
+    "coords_id_zero.tsp": (6, "node 0 is out of range 1..4"),
+    "coords_id_not_whole.tsp": (7, "expected a whole node number, found 2.5"),
+    "coords_too_few_fields.tsp": (7, "expected 3 fields 'node x y', found 2"),
+    "coords_too_many_fields.tsp": (7, "expected 3 fields 'node x y', found 4"),
+    "coords_non_numeric.tsp": (7, "NODE_COORD_SECTION: expected a number, found 'four'"),
+    "coords_nan.tsp": (7, "NODE_COORD_SECTION: expected a finite number, found 'NaN'"),
+    # not TSPLIB text at all
+    "empty.tsp": (None, "empty file"),
+    "whitespace_only.tsp": (None, "empty file"),
+    "binary_nul_bytes.tsp": (3, "not a text TSPLIB file"),
+    "undecodable_bytes.tsp": (3, "not a text TSPLIB file: byte 0xf6 is not valid UTF-8"),
+    "directory.atsp": (None, "is a directory"),
+    "does_not_exist.atsp": (None, "no such file"),
+    # tours (read with read_tour)
+    "tour_duplicate_node.tour": (7, "TOUR_SECTION: node 2 appears twice (first at line 6)"),
+    "tour_node_out_of_range.tour": (7, "TOUR_SECTION: node 5 is out of range 1..4"),
+    "tour_node_zero.tour": (5, "TOUR_SECTION: node 0 is out of range 1..4"),
+    "tour_too_short.tour": (8, "expected 4 nodes for DIMENSION 4, found 3 (node 4 is missing)"),
+    "tour_non_numeric.tour": (7, "TOUR_SECTION: expected a number, found 'three'"),
+    "tour_data_after_terminator.tour": (10, "expected EOF after the tour's closing -1"),
+    "tour_wrong_type.tour": (2, "expected TYPE TOUR in a tour file, found 'TSP'"),
+    "tour_missing_section.tour": (4, "missing TOUR_SECTION"),
+}
+
+CASES = sorted(BAD.iterdir()) + [MISSING]
+
+
+def _reader(path: Path) -> Callable[[Path], object]:
+    return tsplib.read_tour if path.suffix == ".tour" else tsplib.read
+
+
+def test_every_bad_file_has_an_expectation() -> None:
+    assert not MISSING.exists()
+    assert sorted(p.name for p in CASES) == sorted(EXPECTED)
+
+
+@pytest.mark.parametrize("path", CASES, ids=lambda p: p.name)
+def test_reader_refuses(path: Path) -> None:
+    line, fragment = EXPECTED[path.name]
+    with pytest.raises(TSPLIBError) as err:
+        _reader(path)(path)
+    exc = err.value
+    assert exc.path == str(path)
+    assert exc.line == line, str(exc)
+    assert fragment in exc.message
+    where = f"{path}:{line}: " if line is not None else f"{path}: "
+    assert str(exc) == where + exc.message
+
+
+# undecodable bytes are a fault of bytes on disk; loads() is given text
+@pytest.mark.parametrize(
+    "path", [p for p in CASES if p.is_file() and p.name != "undecodable_bytes.tsp"], ids=lambda p: p.name
+)
+def test_loads_refuses_too(path: Path) -> None:
+    text = path.read_bytes().decode("latin-1")  # the files are ASCII but for binary_nul_bytes
+    loads = tsplib.loads_tour if path.suffix == ".tour" else tsplib.loads
+    with pytest.raises(TSPLIBError) as err:
+        loads(text, path="given.txt")
+    assert err.value.path == "given.txt"
+
+
+def test_dimension_huge_fails_before_allocating(monkeypatch: pytest.MonkeyPatch) -> None:
+    # an n x n allocation of 10**12 nodes would raise MemoryError; failing on the count
+    # means no such allocation is attempted
+    real_zeros, real_empty = np.zeros, np.empty
+
+    def guarded(alloc: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
+        def inner(shape: Any, *args: Any, **kwargs: Any) -> np.ndarray:
+            assert np.prod(np.asarray(shape, dtype=float)) < 1e7, f"allocation of shape {shape}"
+            return alloc(shape, *args, **kwargs)
+
+        return inner
+
+    monkeypatch.setattr(np, "zeros", guarded(real_zeros))
+    monkeypatch.setattr(np, "empty", guarded(real_empty))
+    for name in ("dimension_huge.atsp", "dimension_huge_coords.tsp"):
+        with pytest.raises(TSPLIBError):
+            tsplib.read(BAD / name)
+    header = "TYPE : TSP\nDIMENSION : 20000\nEDGE_WEIGHT_TYPE : EXPLICIT\nEDGE_WEIGHT_FORMAT : UPPER_ROW\n"
+    with pytest.raises(TSPLIBError, match="expected 199990000 numbers"):
+        tsplib.loads(header + "EDGE_WEIGHT_SECTION\n1 2 3\nEOF\n")
+
+
+# ----------------------------------------------------------------- through the CLI
+
+needs_cli = pytest.mark.skipif(
+    importlib.util.find_spec("covtsp.__main__") is None, reason="the CLI (python -m covtsp) is not there yet"
+)
+
+
+@needs_cli
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["info", "solve"])
+@pytest.mark.parametrize("path", CASES, ids=lambda p: p.name)
+def test_cli_refuses(path: Path, command: str, tmp_path: Path) -> None:
+    out = tmp_path / "out.tour"
+    fragment = EXPECTED[path.name][1]
+    argv = [sys.executable, "-m", "covtsp", command, str(path)]
+    if command == "solve":
+        argv += ["--tour-out", str(out)]
+    if path.suffix == ".tour":
+        if command == "solve":
+            # a bad tour reaches the tour reader as the initial tour of a good 4-node instance
+            argv[4:5] = [str(GOOD_INSTANCE), "--initial-tour", str(path)]
+        else:
+            fragment = ""  # a tour file is no instance: any reader error will do
+    started = time.perf_counter()
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=60)
+    elapsed = time.perf_counter() - started
+    print(f"{command} {path.name}: {elapsed:.2f} s")
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith("covtsp: error: "), proc.stderr
+    assert path.name in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert fragment in proc.stderr
+    assert not out.exists()
+    # meant to take well under 1 s (interpreter start included); generous against CI noise
+    assert elapsed < 5.0
