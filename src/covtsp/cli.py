@@ -21,7 +21,11 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 #: Modules that add their own subcommands: each has ``add_commands(subparsers)`` and
 #: must stay light to import (heavy imports go inside the command functions).
-COMMAND_MODULES: tuple[str, ...] = ("covtsp.compare.commands",)
+COMMAND_MODULES: tuple[str, ...] = (
+    "covtsp.compare.commands",
+    "covtsp.planning.commands",
+    "covtsp.repro.commands",
+)
 
 
 class _Parser(argparse.ArgumentParser):

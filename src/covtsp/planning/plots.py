@@ -1,0 +1,144 @@
+"""PNG figures of a revisiting run (matplotlib, Agg backend), after the paper's Figs. 1-11."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _ellipses(ax: Any, means: np.ndarray, blocks: np.ndarray, color: str, n_sigma: float = 3.0) -> None:
+    from matplotlib.patches import Ellipse
+
+    for m, S in zip(means, blocks):
+        w, V = np.linalg.eigh(0.5 * (S + S.T))
+        w = np.clip(w, 0.0, None)
+        ang = np.degrees(np.arctan2(V[1, 1], V[0, 1]))
+        ax.add_patch(Ellipse(m, 2 * n_sigma * np.sqrt(w[1]), 2 * n_sigma * np.sqrt(w[0]), angle=ang,
+                             fill=False, color=color, lw=0.7))
+
+
+def plot_state(path: Path, sim: Any, title: str, tracked: int | None = None) -> None:
+    """SLAM state with 3-sigma covariance ellipses (Figs. 1, 9)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 6.5))
+    h = sim.history.arrays()
+    ax.plot(h["true_x"], h["true_y"], color="0.6", lw=0.8, label="true path")
+    ax.plot(h["est_x"], h["est_y"], color="tab:blue", lw=0.8, label="estimated path")
+    ekf = sim.ekf
+    registered = np.zeros(sim.world.shape[0], dtype=bool)
+    registered[[i for i in ekf.ids if i < registered.size]] = True
+    ax.plot(*sim.world[~registered].T, "b*", ms=4, label="unregistered (true)")
+    means, blocks = ekf.landmark_means(), ekf.landmark_blocks()
+    ax.plot(*means.T, "r*", ms=4, label="registered (estimate)")
+    _ellipses(ax, means, blocks, "red")
+    ax.set_aspect("equal")
+    ax.set_title(title)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_vlu(path: Path, vmap: Any) -> None:
+    """Gaussian maps, visible/invisible counts, trace sum and the VLU map (Figs. 2, 4, 5)."""
+    plt = _plt()
+    panels = [("Fig. 4a visible landmarks G", vmap.visible), ("Fig. 4b invisible N - G", vmap.invisible),
+              ("Fig. 4c visible trace sum", vmap.trace_sum), ("Fig. 5 VLU", vmap.vlu)]
+    if vmap.density is not None:
+        panels = [("Fig. 2a landmark Gaussians", vmap.density), ("Fig. 2b trace-weighted", vmap.trace_density)] + panels
+    fig, axes = plt.subplots(2, 3, figsize=(13, 8))
+    for ax, (name, img) in zip(axes.flat, panels):
+        im = ax.imshow(img, origin="lower", extent=vmap.grid.extent(), cmap="viridis")
+        ax.set_title(name, fontsize=9)
+        fig.colorbar(im, ax=ax, shrink=0.7)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_kernel(path: Path, r_max: float, sigma_r: float, res: float) -> None:
+    """The sensor uncertainty kernel (Fig. 3)."""
+    from covtsp.planning.vlu import sensor_kernel
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(4, 4))
+    k = sensor_kernel(r_max, sigma_r, res)
+    ax.imshow(k, origin="lower", cmap="gray")
+    ax.set_title(f"Fig. 3 kernel r_max={r_max} m, sigma_r={sigma_r} m", fontsize=8)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_plan(path: Path, plan: Any) -> None:
+    """Selected landmarks, revisit positions and the revisit path (Fig. 8)."""
+    plt = _plt()
+    st, sel = plan.state, plan.selection
+    fig, ax = plt.subplots(figsize=(7, 6.5))
+    other = np.setdiff1d(np.arange(st.n_landmarks), sel.landmarks)
+    ax.plot(*st.means[other].T, "s", color="gold", ms=4, label="not selected")
+    ax.plot(*st.means[sel.landmarks].T, "rs", ms=4, label="selected (Eq. 5)")
+    ax.plot(*sel.positions.T, "gs", ms=5, label="revisit positions")
+    wp = np.vstack([plan.nodes[:1], plan.waypoints()])
+    ax.plot(*wp.T, "r:", lw=1.2, label=f"tour ({plan.path_length():.0f} m)")
+    ax.plot(*plan.nodes[0], "ko", ms=6, label="robot (node 0)")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7)
+    ax.set_title("Fig. 8 revisit path")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_costs(path: Path, covariance: np.ndarray, euclidean: np.ndarray) -> None:
+    """Cost-matrix heatmaps (Fig. 7)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
+    for ax, (name, C) in zip(axes, [("Fig. 7a Euclidean", euclidean), ("Fig. 7b covariance", covariance)]):
+        im = ax.imshow(C, cmap="magma")
+        ax.set_title(name)
+        ax.set_xlabel("to j")
+        ax.set_ylabel("from i")
+        fig.colorbar(im, ax=ax, shrink=0.8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_series(path_traces: Path, path_count: Path, h: dict[str, np.ndarray], start: int, label: str) -> None:
+    """The three trace curves (Fig. 10a-c) and the landmark count (Fig. 11)."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    for ax, key, name in zip(axes, ["max_landmark_trace", "tracked_trace_sum", "robot_trace"],
+                             ["Fig. 10a max landmark trace", "Fig. 10b trace sum (landmarks at planning)",
+                              "Fig. 10c robot covariance trace"]):
+        ax.plot(h["step"], h[key], lw=0.8, label=label)
+        ax.axvline(start, color="0.5", ls="--", lw=0.8)
+        ax.set_title(name, fontsize=9)
+    axes[-1].set_xlabel("step")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path_traces, dpi=100)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.plot(h["step"], h["n_landmarks"], lw=0.9, label=label)
+    ax.axvline(start, color="0.5", ls="--", lw=0.8)
+    ax.set_title("Fig. 11 registered landmarks")
+    ax.set_xlabel("step")
+    fig.tight_layout()
+    fig.savefig(path_count, dpi=100)
+    plt.close(fig)

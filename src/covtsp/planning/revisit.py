@@ -1,0 +1,172 @@
+"""Revisiting: drive a planned tour (or the backtracking path) with EKF-SLAM running, and score it.
+
+Planners (Section 4):
+
+``covtsp``
+    the covariance-TSP tour; new landmarks are registered while revisiting.
+``covtsp-fixed``
+    the same tour, no landmark registered during revisiting (covTSP_fixed).
+``backtracking``
+    revisit points every 2 m back along the recorded (estimated) trajectory.
+
+Eq. (10) (reduction) and Eq. (11) (ratio end/start) are computed over the landmarks
+registered when revisiting was planned. The revisiting noise comes from the state's
+phase-1 stream, so every planner meets the same noise sequence.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from covtsp.planning.backtracking import backtracking_waypoints
+from covtsp.planning.costs import MotionParams
+from covtsp.planning.plan import Plan, PlanConfig, plan_revisit
+
+Planner = Literal["covtsp", "covtsp-fixed", "backtracking"]
+PLANNERS: tuple[str, ...] = ("covtsp", "covtsp-fixed", "backtracking")
+
+
+@dataclass(frozen=True)
+class RevisitSummary:
+    """Scalar outcome of one revisiting run (the JSON summary of ``covtsp simulate``)."""
+
+    scenario: str
+    state: int
+    planner: str
+    solver: str | None
+    seed: int | None
+    cost: str | None
+    revisit_start_step: int
+    revisit_end_step: int
+    revisit_steps: int
+    revisit_path_length: float
+    planned_path_length: float
+    n_positions: int
+    n_landmarks_planning: int
+    n_landmarks_end: int
+    trace_sum_start: float
+    trace_sum_end: float
+    reduction_eq10: float
+    ratio_eq11: float
+    ratio_eq11_at_backtracking_length: float
+    max_landmark_trace_start: float
+    max_landmark_trace_end: float
+    robot_trace_start: float
+    robot_trace_end: float
+    tour_cost: float | None
+    unreached_waypoints: int
+    seconds: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class Experiment:
+    """A finished run: the simulator (history inside), the plan (None for backtracking), the summary."""
+
+    sim: Any
+    plan: Plan | None
+    state: Any
+    waypoints: np.ndarray
+    summary: RevisitSummary
+
+
+def revisit(sim: Any, waypoints: np.ndarray, *, allow_new: bool, progress: Callable[[int], None] | None = None) -> int:
+    """Drive ``waypoints`` with the filter running; return the number of steps."""
+    return sim.drive(waypoints, allow_new=allow_new, progress=progress)
+
+
+def run_experiment(
+    scenario: Any,
+    state: int,
+    planner: Planner,
+    config: PlanConfig = PlanConfig(),
+    *,
+    progress: Callable[[int], None] | None = None,
+) -> Experiment:
+    """Explore, plan, revisit and score one (scenario, SLAM state, planner).
+
+    Parameters
+    ----------
+    scenario
+        A :class:`~covtsp.slam.scenario.Scenario`.
+    state
+        SLAM state number (noise stream).
+    planner
+        ``covtsp``, ``covtsp-fixed`` or ``backtracking``.
+    config
+        Planning choices (solver, seed, cost model, ...); unused by backtracking.
+    progress
+        Called with the step number after every simulated step.
+    """
+    from covtsp.errors import CovtspInputError
+    from covtsp.slam.simulate import explore
+
+    if planner not in PLANNERS:
+        raise CovtspInputError(f"unknown planner {planner!r}: use one of {', '.join(PLANNERS)}")
+    t0 = time.perf_counter()
+    sim = explore(scenario, state, progress=progress)
+    t1 = time.perf_counter()
+    st = sim.snapshot()
+    mp = MotionParams.from_scenario(scenario)
+    plan: Plan | None = None
+    if planner == "backtracking":
+        h = sim.history.arrays()
+        wp = backtracking_waypoints(np.column_stack([h["est_x"], h["est_y"]]))
+    else:
+        plan = plan_revisit(st, mp, config, name=f"{scenario.name}-s{state}-{config.cost}")
+        wp = plan.waypoints()
+    t2 = time.perf_counter()
+    n_plan = sim.ekf.n_landmarks
+    sim.track(np.arange(n_plan))
+    sim.start_phase(1)
+    start_step = sim.step
+    start_row = sim.history.rows[-1]
+    revisit(sim, wp, allow_new=planner != "covtsp-fixed", progress=progress)
+    t3 = time.perf_counter()
+    h = sim.history.arrays()
+    seg = slice(start_step, sim.step + 1)
+    length = float(np.hypot(np.diff(h["true_x"][seg]), np.diff(h["true_y"][seg])).sum())
+    s0 = float(h["tracked_trace_sum"][start_step])
+    s1 = float(h["tracked_trace_sum"][-1])
+    planned = float(np.hypot(*np.diff(np.vstack([st.pose[:2], wp]), axis=0).T).sum())
+    # the paper's numbers in parentheses: Eq. (11) when as far as backtracking goes
+    bt = backtracking_waypoints(np.column_stack([h["est_x"][:start_step + 1], h["est_y"][:start_step + 1]]))
+    bt_len = float(np.hypot(*np.diff(np.vstack([st.pose[:2], bt]), axis=0).T).sum())
+    k = min(sim.step, start_step + int(round(bt_len / (scenario.speed * scenario.dt))))
+    s_bt = float(h["tracked_trace_sum"][k])
+    summary = RevisitSummary(
+        scenario=scenario.name,
+        state=int(state),
+        planner=planner,
+        solver=None if plan is None else plan.result.solver,
+        seed=None if plan is None else plan.result.seed,
+        cost=None if plan is None else config.cost,
+        revisit_start_step=int(start_step),
+        revisit_end_step=int(sim.step),
+        revisit_steps=int(sim.step - start_step),
+        revisit_path_length=length,
+        planned_path_length=planned,
+        n_positions=int(wp.shape[0]) if plan is None else int(plan.selection.positions.shape[0]),
+        n_landmarks_planning=int(n_plan),
+        n_landmarks_end=int(sim.ekf.n_landmarks),
+        trace_sum_start=s0,
+        trace_sum_end=s1,
+        reduction_eq10=s0 - s1,  # Eq. (10)
+        ratio_eq11=s1 / s0 if s0 > 0 else float("nan"),  # Eq. (11)
+        ratio_eq11_at_backtracking_length=s_bt / s0 if s0 > 0 else float("nan"),
+        max_landmark_trace_start=float(start_row[11]),
+        max_landmark_trace_end=float(h["max_landmark_trace"][-1]),
+        robot_trace_start=float(start_row[8]),
+        robot_trace_end=float(h["robot_trace"][-1]),
+        tour_cost=None if plan is None else plan.result.cost,
+        unreached_waypoints=len(sim.unreached),
+        seconds={"explore": t1 - t0, "plan": t2 - t1, "revisit": t3 - t2},
+    )
+    return Experiment(sim, plan, st, wp, summary)

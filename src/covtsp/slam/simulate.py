@@ -1,0 +1,246 @@
+"""The simulated world and robot: drive waypoints with EKF-SLAM running, record every step.
+
+:class:`Simulator` owns the true pose, the landmark world, the noise generator and an
+:class:`~covtsp.slam.ekf.EKFSLAM`. The true robot executes the commanded control;
+the odometry reports it with Gaussian noise and the filter predicts with that
+reading. The controller steers on the *estimated* pose, as a real robot would.
+Every ``observe_every`` steps the sensor returns noisy range-bearing measurements of
+the true landmarks in range and field of view, and the filter runs one stacked update.
+
+The per-step record (:class:`History`) holds the true and estimated pose, the robot
+covariance trace (full pose and position only), the landmark count, the largest
+landmark trace, the trace sum of a tracked landmark set (the landmarks registered
+when revisiting is planned, Fig. 10b) and the robot NEES.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from covtsp.slam import sensor as sens
+from covtsp.slam.motion import move, wrap_angle
+from covtsp.slam.scenario import Scenario
+from covtsp.slam.state import SlamState
+
+HISTORY_COLUMNS = (
+    "step",
+    "phase",
+    "true_x",
+    "true_y",
+    "true_theta",
+    "est_x",
+    "est_y",
+    "est_theta",
+    "robot_trace",
+    "robot_pos_trace",
+    "n_landmarks",
+    "max_landmark_trace",
+    "tracked_trace_sum",
+    "robot_nees",
+)
+
+
+@dataclass
+class History:
+    """Per-step records (one row per control step, row 0 the initial state)."""
+
+    rows: list[tuple[float, ...]] = field(default_factory=list)
+
+    def append(self, row: tuple[float, ...]) -> None:
+        self.rows.append(row)
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Column name -> array."""
+        a = np.array(self.rows, dtype=np.float64).reshape(-1, len(HISTORY_COLUMNS))
+        return {name: a[:, i] for i, name in enumerate(HISTORY_COLUMNS)}
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write the series as CSV with a header row."""
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(HISTORY_COLUMNS)
+            for r in self.rows:
+                w.writerow([int(v) if i in (0, 1, 10) else f"{v:.9g}" for i, v in enumerate(r)])
+
+
+class Simulator:
+    """One robot in one landmark world with EKF-SLAM running.
+
+    Parameters
+    ----------
+    scenario
+        All parameters (world, route, noise, sensor).
+    state
+        SLAM state number: selects the noise stream (``scenario.noise_rng(state, 0)``).
+    """
+
+    def __init__(self, scenario: Scenario, state: int = 1) -> None:
+        from covtsp.slam.ekf import EKFSLAM  # filterpy loads only when a simulation runs
+
+        self.scenario = scenario
+        self.state = int(state)
+        self.world = scenario.world()
+        self.sensor = scenario.sensor
+        self.controller = scenario.controller
+        self.true_pose = np.array(scenario.start, dtype=np.float64)
+        self.ekf = EKFSLAM(
+            self.true_pose,
+            self.sensor.R,
+            scenario.sigma_v,
+            scenario.sigma_omega,
+            association=scenario.association,
+            gate=scenario.gate,
+            new_gate=scenario.new_gate,
+        )
+        self.rng = scenario.noise_rng(self.state, 0)
+        self.phase = 0
+        self.step = 0
+        self.tracked: np.ndarray | None = None
+        self.history = History()
+        #: waypoints given up on (not reached within the step guard)
+        self.unreached: list[tuple[float, float]] = []
+        self._record()
+
+    # ------------------------------------------------------------------ control
+    def start_phase(self, phase: int) -> None:
+        """Switch to the noise stream of ``phase`` (1 = revisiting), same for every planner."""
+        self.phase = int(phase)
+        self.rng = self.scenario.noise_rng(self.state, self.phase)
+
+    def track(self, slots: Sequence[int] | np.ndarray | None = None) -> None:
+        """Record the trace sum of these landmark slots from now on (default: all registered now)."""
+        if slots is None:
+            slots = np.arange(self.ekf.n_landmarks)
+        self.tracked = np.asarray(slots, dtype=np.int64)
+        if self.history.rows:  # the current row gets the value too
+            self.history.rows[-1] = self._row()
+
+    def drive(
+        self,
+        waypoints: Sequence[Sequence[float]] | np.ndarray,
+        *,
+        allow_new: bool = True,
+        progress: Callable[[int], None] | None = None,
+    ) -> int:
+        """Follow ``waypoints`` in order; return the number of steps driven.
+
+        Parameters
+        ----------
+        waypoints
+            ``k x 2`` targets, reached (on the estimated pose) within the controller's
+            tolerance.
+        allow_new
+            Register landmarks seen for the first time (False: covTSP_fixed).
+        progress
+            Called with the step count after every step.
+        """
+        with _single_threaded_blas():
+            return self._drive(waypoints, allow_new, progress)
+
+    def _drive(
+        self, waypoints: Sequence[Sequence[float]] | np.ndarray, allow_new: bool, progress: Callable[[int], None] | None
+    ) -> int:
+        sc = self.scenario
+        ctrl = self.controller
+        first = self.step
+        for wp in np.asarray(waypoints, dtype=np.float64).reshape(-1, 2):
+            guard = int(20 * np.hypot(*(wp - self.ekf.pose[:2])) / (sc.speed * sc.dt)) + 2000
+            for _ in range(guard):
+                est = self.ekf.x[:3]
+                if ctrl.reached(est, wp):
+                    break
+                self.advance(ctrl.control(est, wp), allow_new=allow_new)
+                if progress is not None:
+                    progress(self.step)
+            else:
+                self.unreached.append((float(wp[0]), float(wp[1])))
+        return self.step - first
+
+    def advance(self, u_cmd: np.ndarray, *, allow_new: bool = True) -> None:
+        """One control step: true motion, noisy odometry, EKF prediction, maybe an update."""
+        sc = self.scenario
+        self.true_pose = move(self.true_pose, u_cmd, sc.dt)
+        noise = self.rng.standard_normal(2) * (sc.sigma_v, sc.sigma_omega)
+        self.ekf.predict(u_cmd + noise, sc.dt)
+        self.step += 1
+        if self.step % sc.observe_every == 0:
+            ids = np.flatnonzero(self.sensor.visible(self.true_pose, self.world))
+            if ids.size:
+                z = sens.observe(self.true_pose, self.world[ids])
+                z += self.rng.standard_normal(z.shape) * (sc.sigma_r, sc.sigma_b)
+                z[:, 1] = wrap_angle(z[:, 1])
+                self.ekf.observe(ids, z, allow_new=allow_new)
+        self._record()
+
+    # ----------------------------------------------------------------- records
+    def _row(self) -> tuple[float, ...]:
+        ekf = self.ekf
+        x = ekf.x
+        P = ekf.P
+        d = np.diagonal(P)
+        lm = d[3:].reshape(-1, 2).sum(axis=1)
+        tracked = float(lm[self.tracked].sum()) if self.tracked is not None else float("nan")
+        e = x[:3] - self.true_pose
+        e[2] = wrap_angle(e[2])
+        try:
+            nees = float(e @ np.linalg.solve(P[:3, :3], e)) if d[0] > 0 else float("nan")
+        except np.linalg.LinAlgError:
+            nees = float("nan")
+        return (
+            self.step,
+            self.phase,
+            *self.true_pose,
+            *x[:3],
+            float(d[:3].sum()),
+            float(d[:2].sum()),
+            ekf.n_landmarks,
+            float(lm.max()) if lm.size else 0.0,
+            tracked,
+            nees,
+        )
+
+    def _record(self) -> None:
+        self.history.append(self._row())
+
+    def snapshot(self, **meta: Any) -> SlamState:
+        """The current SLAM state (estimate only: no ground truth inside)."""
+        info = {"scenario": self.scenario.name, "state": self.state, "step": self.step}
+        info.update(meta)
+        return SlamState.from_filter(self.ekf, meta=info)
+
+
+def _single_threaded_blas() -> contextlib.AbstractContextManager[Any]:
+    """Limit BLAS to one thread while the filter runs.
+
+    The per-epoch products are at most ~400 x 400: threading them gains little on an
+    idle machine and loses up to 10x on a busy one (measured: one 300 x 300 matmul
+    9 ms single-threaded vs 84 ms with two contended threads). threadpoolctl is
+    optional; without it BLAS keeps its default.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - optional
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def explore(
+    scenario: Scenario, state: int = 1, *, progress: Callable[[int], None] | None = None
+) -> Simulator:
+    """Run the exploration route of ``scenario`` with noise of SLAM state ``state``.
+
+    Returns the simulator positioned where revisiting is planned (the paper's step 3972).
+    """
+    sim = Simulator(scenario, state)
+    sim.drive(scenario.waypoints, progress=progress)
+    return sim
