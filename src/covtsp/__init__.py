@@ -9,7 +9,6 @@ numpy only; solver back-ends (OR-Tools, cvxpy, numba) load when a solver is used
 from __future__ import annotations
 
 from importlib import metadata as _metadata
-from typing import Any
 
 from covtsp.errors import CovtspError, CovtspInputError
 from covtsp.harness import solve

@@ -9,12 +9,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import math
 import sys
 from collections.abc import Sequence
-from typing import Any
 
 import covtsp
+from covtsp.jsonout import json_safe
 from covtsp.errors import CovtspInputError, RegistryError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -54,15 +53,6 @@ def _fmt(x: float | None) -> str:
     return f"{x:.10g}"
 
 
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
-
 
 def cmd_solve(args: argparse.Namespace) -> int:
     from covtsp import tsplib
@@ -84,7 +74,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         comment = f"{result.solver} seed {result.seed}: cost {_fmt(result.cost)} ({result.status.value})"
         tsplib.write_tour(list(result.tour), args.tour_out, name=f"{inst.name}.tour", comment=comment)
     if args.json:
-        print(json.dumps(_json_safe(result.to_dict()), allow_nan=False))
+        print(json.dumps(json_safe(result.to_dict()), allow_nan=False))
     else:
         kind = "symmetric" if inst.is_symmetric else "asymmetric"
         route = "closed tour"
@@ -166,7 +156,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         "comment": inst.comment,
     }
     if args.json:
-        print(json.dumps(_json_safe(info)))
+        print(json.dumps(json_safe(info)))
         return EXIT_OK
     for key, value in info["header"].items():
         print(f"{key:<20} {value}")

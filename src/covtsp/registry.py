@@ -13,7 +13,6 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import metadata
-from typing import Any
 
 from covtsp.errors import RegistryError
 from covtsp.solver import Capabilities, Solver

@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from covtsp.jsonout import json_safe
 from covtsp.compare.store import RunRecord, Store, canonical_json, gap_of
 from covtsp.errors import CovtspInputError
 
@@ -102,7 +103,7 @@ class Report:
 
     # ------------------------------------------------------------------ rendering
     def to_json(self) -> str:
-        return json.dumps(_json_safe({"db": self.db, "run_names": self.run_names, "runs": self.runs,
+        return json.dumps(json_safe({"db": self.db, "run_names": self.run_names, "runs": self.runs,
                                       "summary": [s.to_dict() for s in self.summary], "plots": self.plots}),
                           allow_nan=False)
 
@@ -291,12 +292,3 @@ def _fmt_time(x: float | None) -> str:
 def _num(x: float | None) -> str:
     return "" if x is None else repr(float(x)) if not float(x).is_integer() else str(int(x))
 
-
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj

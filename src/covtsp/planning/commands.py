@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
 
+from covtsp.jsonout import json_safe
 from covtsp.errors import CovtspInputError
 
 COSTS = ("covariance", "euclidean")
@@ -29,15 +29,6 @@ def _state_number(k: int) -> int:
         raise CovtspInputError(f"--state must be a positive integer (the paper's are 1..6), got {k}")
     return k
 
-
-def _json_ready(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_ready(v) for v in obj]
-    return obj
 
 
 def _comment(sc: Any, state: int | None, cost: str, model: str, extra: str = "") -> str:
@@ -106,7 +97,7 @@ def _write_plan_outputs(out: Path, plan: Any) -> None:
         tour = list(plan.tour[1:]) + ([int(plan.tour[0])] if not plan.result.open_path else [])
         for i, (node, p) in enumerate(zip(tour, wp)):
             fh.write(f"{i},{node},{p[0]:.6f},{p[1]:.6f}\n")
-    (out / "plan.json").write_text(json.dumps(_json_ready({
+    (out / "plan.json").write_text(json.dumps(json_safe({
         "n_positions": int(plan.selection.positions.shape[0]),
         "tour": [int(t) for t in plan.tour],
         "tour_cost": plan.result.cost,
@@ -159,7 +150,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     sim, s = exp.sim, exp.summary
     sim.history.to_csv(out / "series.csv")
-    (out / "summary.json").write_text(json.dumps(_json_ready(s.to_dict()), indent=2), encoding="utf-8")
+    (out / "summary.json").write_text(json.dumps(json_safe(s.to_dict()), indent=2), encoding="utf-8")
     if args.save_state:
         exp.state.save(args.save_state)
     if not args.no_plots:
