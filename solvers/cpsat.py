@@ -1,0 +1,197 @@
+"""Exact (A)TSP with OR-Tools CP-SAT's circuit constraint, a second exact solver.
+
+One Boolean literal per arc ``i -> j``; ``AddCircuit`` forces the chosen arcs to
+form one Hamiltonian circuit (in-degree = out-degree = 1 plus subtour elimination,
+the directed counterpart of the paper's Eqs. (8)-(9), enforced by propagation
+instead of explicit cuts). CP-SAT needs integer costs: the matrix is scaled inside
+this adapter (:func:`covtsp.solvers._scaling.scale_costs`; integral matrices are
+kept as they are, float matrices are scaled so the largest arc becomes
+``max_value`` = 10^6 by default, i.e. scale factor ``10^6 / max arc``). The harness
+recomputes the tour's cost on the float matrix.
+
+CP-SAT's objective bound bounds the *rounded* problem; it is converted back with
+:meth:`IntegerCosts.lower_bound`, which subtracts ``n`` times the largest per-arc
+rounding error, so the reported bound is valid for the float problem. Hence on a
+non-integral matrix "optimal for the scaled problem" is reported as feasible with a
+bound a hair below the cost (the harness upgrades it to optimal only if the gap is
+within its 1e-9 tolerance).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from covtsp.instance import Instance
+from covtsp.solver import Budget, Capabilities, SolverOutput, Status, StopReason
+from covtsp.solvers._scaling import DEFAULT_MAX_VALUE, scale_costs
+
+#: recommended largest n: the model has n(n-1) literals; proofs beyond ~100 nodes
+#: rarely finish in minutes
+MAX_N = 200
+
+
+class CPSat:
+    """CP-SAT AddCircuit model with its own objective bound."""
+
+    name: ClassVar[str] = "cpsat"
+    capabilities: ClassVar[Capabilities] = Capabilities(
+        exact=True,
+        seeded=True,
+        honours_time_limit=True,
+        uses_iterations=True,
+        needs_budget=False,
+        max_size=MAX_N,
+        summary=f"exact CP-SAT circuit model (OR-Tools), float costs scaled to integers (n <= {MAX_N}; force=true for more)",
+    )
+    uses_initial_tour: ClassVar[bool] = True
+
+    @dataclass(frozen=True)
+    class Params:
+        """Parameters.
+
+        num_workers
+            CP-SAT search workers (threads).
+        max_value
+            Largest scaled arc cost for non-integral matrices (the scale factor is
+            ``max_value / largest arc``).
+        force
+            Accept n above the declared maximum size.
+        log
+            Print CP-SAT's search log.
+        """
+
+        num_workers: int = 2
+        max_value: int = DEFAULT_MAX_VALUE
+        force: bool = False
+        log: bool = False
+
+        def __post_init__(self) -> None:
+            if self.num_workers < 1:
+                raise ValueError("num_workers must be >= 1")
+            if self.max_value < 1:
+                raise ValueError("max_value must be >= 1")
+
+    def warmup(self) -> None:
+        from ortools.sat.python import cp_model  # noqa: F401 - loaded before the clock
+
+    def solve(
+        self,
+        instance: Instance,
+        *,
+        params: Params,
+        budget: Budget,
+        rng: np.random.Generator,
+        initial_tour: np.ndarray | None = None,
+    ) -> SolverOutput:
+        from ortools.sat.python import cp_model
+
+        n = instance.n
+        if n > MAX_N and not params.force:
+            return SolverOutput(
+                tour=None, status=Status.ERROR, stop_reason=StopReason.ERROR,
+                message=f"cpsat is limited to n <= {MAX_N}; this instance has n = {n}; pass force=true to try anyway",
+            )
+        scaled = scale_costs(instance.costs, max_value=params.max_value)
+        w = scaled.ints
+        model = cp_model.CpModel()
+        lits: dict[tuple[int, int], cp_model.IntVar] = {}
+        arcs = []
+        for i in range(n):
+            for j in range(n):
+                if i != j:
+                    lit = model.NewBoolVar(f"x{i}_{j}")
+                    lits[i, j] = lit
+                    arcs.append((i, j, lit))
+        model.AddCircuit(arcs)
+        keys = list(lits)
+        model.Minimize(cp_model.LinearExpr.WeightedSum([lits[k] for k in keys], [int(w[k]) for k in keys]))
+        # hint a complete tour (the initial tour, else nearest neighbour): CP-SAT starts
+        # from it, and it is the fallback answer when CP-SAT finds nothing in time
+        if initial_tour is not None:
+            hint = np.asarray(initial_tour, dtype=np.int64)
+        else:
+            from covtsp.solvers.greedy import nearest_neighbour_tour
+
+            hint = nearest_neighbour_tour(instance.costs, instance.start)
+        used = set(zip(hint.tolist(), np.roll(hint, -1).tolist()))
+        for key, lit in lits.items():
+            model.AddHint(lit, key in used)
+
+        solver = cp_model.CpSolver()
+        p = solver.parameters
+        p.num_workers = params.num_workers
+        p.random_seed = int(rng.integers(0, 2**31 - 1))
+        p.relative_gap_limit = 0.0
+        p.absolute_gap_limit = 0.0
+        p.log_search_progress = params.log
+        if budget.max_iterations is not None:
+            # reproducible mode: workers interleaved in deterministic batches; an
+            # "iteration" is one batch
+            p.interleave_search = True
+            p.max_num_deterministic_batches = int(budget.max_iterations)
+        if budget.time_limit is not None:
+            p.max_time_in_seconds = max(0.01, budget.remaining() - 0.02)
+
+        history: list[tuple[float, float]] = []
+
+        class _Recorder(cp_model.CpSolverSolutionCallback):
+            def on_solution_callback(self) -> None:  # noqa: N802 - OR-Tools' name
+                # history in original units, approximately (the exact cost is the harness's)
+                value = self.ObjectiveValue() / scaled.factor + n * scaled.shift
+                history.append((budget.elapsed(), float(value)))
+
+        status = solver.Solve(model, _Recorder())
+        iterations = int(solver.NumBranches())
+        if status == cp_model.UNKNOWN:
+            # stopped before its first solution: the hinted tour with CP-SAT's bound
+            bound = None
+            if np.isfinite(solver.BestObjectiveBound()):
+                bound = scaled.lower_bound(solver.BestObjectiveBound(), n)
+            stop = StopReason.ITERATION_LIMIT if budget.max_iterations is not None and not budget.time_up() else StopReason.TIME_LIMIT
+            return SolverOutput(tour=hint, status=Status.FEASIBLE, stop_reason=stop, lower_bound=bound,
+                                iterations=iterations, history=((budget.elapsed(), float(instance.costs[hint, np.roll(hint, -1)].sum())),),
+                                message=f"CP-SAT found no solution in time (UNKNOWN): hinted "
+                                f"{'initial' if initial_tour is not None else 'nearest-neighbour'} tour returned; "
+                                f"scale factor {scaled.factor:g}")
+        if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+            return SolverOutput(tour=None, status=Status.ERROR, stop_reason=StopReason.ERROR, iterations=iterations,
+                                message=f"CP-SAT status {solver.StatusName(status)}; scale factor {scaled.factor:g}")
+        succ = np.full(n, -1, dtype=np.int64)
+        for (i, j), lit in lits.items():
+            if solver.BooleanValue(lit):
+                succ[i] = j
+        tour = np.empty(n, dtype=np.int64)
+        v = 0
+        for k in range(n):
+            tour[k] = v
+            v = int(succ[v])
+        c = instance.costs
+        if float(c[hint, np.roll(hint, -1)].sum()) < float(c[tour, np.roll(tour, -1)].sum()):
+            tour = hint  # CP-SAT stopped (time/iterations) before matching its own hint
+        int_bound = solver.BestObjectiveBound()
+        if status == cp_model.OPTIMAL:
+            int_bound = max(int_bound, solver.ObjectiveValue())
+        bound = scaled.lower_bound(int_bound, n)
+        proved = status == cp_model.OPTIMAL and scaled.exact
+        if budget.max_iterations is not None and status == cp_model.FEASIBLE:
+            stop = StopReason.ITERATION_LIMIT
+        else:
+            stop = StopReason.COMPLETED if status == cp_model.OPTIMAL else StopReason.TIME_LIMIT
+        msg = f"CP-SAT {solver.StatusName(status)}; scale factor {scaled.factor:g}"
+        if status == cp_model.OPTIMAL and not scaled.exact:
+            msg += " (optimal for the scaled integer costs; bound corrected for rounding)"
+        return SolverOutput(
+            tour=tour,
+            status=Status.OPTIMAL if proved else Status.FEASIBLE,
+            stop_reason=stop,
+            lower_bound=bound,
+            iterations=iterations,
+            history=history,
+            message=msg,
+        )
+
+
+__all__ = ["CPSat", "MAX_N"]

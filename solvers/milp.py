@@ -1,0 +1,544 @@
+"""Exact (A)TSP by mixed-integer programming with lazily generated subtour cuts.
+
+Symmetric instances use the paper's formulation: one binary ``x_ij`` per edge
+``i < j`` (Eq. (6)), objective Eq. (7), degree two at every node (Eq. (8)) and the
+subtour-elimination constraints Eq. (9). Asymmetric instances use the directed
+counterpart: one binary per arc, in-degree = out-degree = 1 and the DFJ subtour
+cuts. The exponentially many cuts are generated as needed: solve the model with
+the cuts found so far, split the integer solution into its cycles, add one cut per
+cycle (all at once), and solve again, until the solution is a single tour.
+
+Every model in that loop is a relaxation of the TSP (it drops cuts, never adds a
+wrong one), so its optimum, or its MIP dual bound when the time limit cuts a round
+short, is a valid lower bound on the optimal tour; the loop keeps the best of them.
+The best tour seen so far (the heuristic start tour, or a tour patched together from
+a round's cycles) is the anytime answer.
+
+Back-ends: the default builds each round's model with cvxpy and solves it with the
+HiGHS MILP solver (cvxpy solver name ``"HIGHS"``; cvxpy forwards extra keyword
+arguments of ``Problem.solve`` to HiGHS' ``setOptionValue``). ``backend=highspy``
+drives HiGHS directly: the model is kept between rounds (cuts are appended with
+``addRows``) and the best tour is handed to HiGHS as a MIP start (``setSolution``),
+which avoids cvxpy's per-round canonicalisation.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import ClassVar, Literal
+
+import numpy as np
+import scipy.sparse as sp
+
+from covtsp.instance import Instance
+from covtsp.solver import Budget, Capabilities, SolverOutput, Status, StopReason
+
+#: largest n accepted without ``force=true`` (ftv170, n = 171, is the largest target;
+#: beyond ~200 nodes the model has > 40 000 binaries and rounds take minutes)
+MAX_N = 200
+
+#: HiGHS is given this much less than the remaining budget per round, plus the
+#: measured model-building time of the previous round, so that the run ends in time.
+_ROUND_MARGIN_S = 0.05
+
+
+@dataclass
+class _RoundResult:
+    """One solve of the current relaxation."""
+
+    finished: bool  # solved to optimality (not cut short by the time limit)
+    x: np.ndarray | None  # 0/1 values of the variables when an integer solution exists
+    bound: float  # valid lower bound on the relaxation (scaled objective units), -inf if none
+    solver_seconds: float = 0.0  # time spent inside HiGHS (the rest of the round is overhead)
+
+
+@dataclass
+class _Formulation:
+    """Variables and the fixed part of the model for one instance.
+
+    ``tail[k], head[k]`` are the endpoints of variable ``k`` (an arc, or an edge with
+    ``tail < head`` in the symmetric case); ``index[i, j]`` maps back (-1 on the
+    diagonal; both ``[i, j]`` and ``[j, i]`` for an edge).
+    """
+
+    n: int
+    symmetric: bool
+    tail: np.ndarray
+    head: np.ndarray
+    index: np.ndarray
+    cost: np.ndarray  # objective coefficients (scaled)
+    degree_matrix: sp.csr_matrix
+    degree_rhs: np.ndarray
+    cut_rows: list[np.ndarray] = field(default_factory=list)
+    cut_rhs: list[float] = field(default_factory=list)
+
+    @classmethod
+    def build(cls, costs: np.ndarray, symmetric: bool, scale: float) -> _Formulation:
+        n = costs.shape[0]
+        if symmetric:
+            tail, head = np.triu_indices(n, k=1)  # Eq. (6): x_ij for i < j
+        else:
+            off = ~np.eye(n, dtype=bool)
+            tail, head = np.nonzero(off)
+        m = tail.size
+        index = np.full((n, n), -1, dtype=np.int64)
+        index[tail, head] = np.arange(m)
+        if symmetric:
+            index[head, tail] = np.arange(m)
+        cost = costs[tail, head] * scale  # Eq. (7)
+        cols = np.arange(m)
+        if symmetric:
+            # Eq. (8): the two edge ends each count once at their node
+            rows = np.concatenate([tail, head])
+            degree = sp.csr_matrix((np.ones(2 * m), (rows, np.concatenate([cols, cols]))), shape=(n, m))
+            rhs = np.full(n, 2.0)
+        else:
+            # out-degree rows 0..n-1, in-degree rows n..2n-1
+            rows = np.concatenate([tail, n + head])
+            degree = sp.csr_matrix((np.ones(2 * m), (rows, np.concatenate([cols, cols]))), shape=(2 * n, m))
+            rhs = np.ones(2 * n)
+        return cls(n, symmetric, tail, head, index, cost, degree, rhs)
+
+    @property
+    def m(self) -> int:
+        return int(self.tail.size)
+
+    def cut(self, nodes: np.ndarray) -> tuple[np.ndarray, float]:
+        """Subtour cut for the node set ``nodes``, written on the smaller side of the cut.
+
+        Eq. (9) says at least two edges cross the cut (S, V \\ S); with the degree
+        constraints (Eq. (8)) that is equivalent to "at most |S| - 1 edges inside S",
+        and likewise for V \\ S, so the inside form on the smaller side is used: it
+        has |S|(|S|-1)/2 nonzeros instead of |S|(n-|S|). The directed (DFJ) cut is
+        "at most |S| - 1 arcs inside S", equivalent to "at least one arc leaves S"
+        under in/out-degree 1.
+        """
+        s = np.asarray(nodes, dtype=np.int64)
+        if 2 * s.size > self.n:
+            mask = np.ones(self.n, dtype=bool)
+            mask[s] = False
+            s = np.flatnonzero(mask)
+        sub = self.index[np.ix_(s, s)]
+        if self.symmetric:
+            iu = np.triu_indices(s.size, k=1)
+            vars_ = sub[iu]
+        else:
+            vars_ = sub[~np.eye(s.size, dtype=bool)]
+        return np.sort(vars_), float(s.size - 1)
+
+    def cut_matrix(self) -> sp.csr_matrix:
+        if not self.cut_rows:
+            return sp.csr_matrix((0, self.m))
+        lengths = np.fromiter((r.size for r in self.cut_rows), dtype=np.int64, count=len(self.cut_rows))
+        indptr = np.concatenate([[0], np.cumsum(lengths)])
+        indices = np.concatenate(self.cut_rows)
+        return sp.csr_matrix((np.ones(indices.size), indices, indptr), shape=(len(self.cut_rows), self.m))
+
+    def successors(self, x: np.ndarray) -> np.ndarray:
+        """Successor of every node in the integer solution ``x`` (cycles oriented arbitrarily)."""
+        chosen = np.flatnonzero(x > 0.5)
+        succ = np.full(self.n, -1, dtype=np.int64)
+        if not self.symmetric:
+            succ[self.tail[chosen]] = self.head[chosen]
+            return succ
+        # symmetric: each node has two neighbours; walk every cycle once
+        nbrs = [[] for _ in range(self.n)]
+        for k in chosen:
+            a, b = int(self.tail[k]), int(self.head[k])
+            nbrs[a].append(b)
+            nbrs[b].append(a)
+        seen = np.zeros(self.n, dtype=bool)
+        for v0 in range(self.n):
+            if seen[v0]:
+                continue
+            prev, v = -1, v0
+            while not seen[v]:
+                seen[v] = True
+                nxt = nbrs[v][0] if nbrs[v][0] != prev else nbrs[v][1]
+                succ[v] = nxt
+                prev, v = v, nxt
+        return succ
+
+
+def cycles_of(succ: np.ndarray) -> list[np.ndarray]:
+    """Split a successor array (a permutation) into its cycles, each in visiting order."""
+    n = succ.size
+    seen = np.zeros(n, dtype=bool)
+    cycles = []
+    for v0 in range(n):
+        if seen[v0]:
+            continue
+        cyc = []
+        v = v0
+        while not seen[v]:
+            seen[v] = True
+            cyc.append(v)
+            v = int(succ[v])
+        cycles.append(np.array(cyc, dtype=np.int64))
+    return cycles
+
+
+def patch_cycles(costs: np.ndarray, succ: np.ndarray) -> np.ndarray:
+    """Merge the cycles of ``succ`` into one tour by cheapest two-arc exchanges.
+
+    The smallest cycle is merged into another by replacing arcs ``a -> a'`` (in it)
+    and ``b -> b'`` (outside) with ``a -> b'`` and ``b -> a'``, choosing the pair that
+    adds the least cost; repeated until one cycle is left. Returns the tour as a node
+    order starting at node 0.
+    """
+    s = succ.copy()
+    n = s.size
+    while True:
+        cycles = cycles_of(s)
+        if len(cycles) == 1:
+            break
+        small = min(cycles, key=len)
+        inside = np.zeros(n, dtype=bool)
+        inside[small] = True
+        a = small
+        b = np.flatnonzero(~inside)
+        sa, sb = s[a], s[b]
+        delta = (
+            costs[np.ix_(a, sb)] + costs[np.ix_(b, sa)].T
+            - costs[a, sa][:, None] - costs[b, sb][None, :]
+        )
+        ia, ib = np.unravel_index(int(np.argmin(delta)), delta.shape)
+        va, vb = int(a[ia]), int(b[ib])
+        s[va], s[vb] = s[vb], s[va]
+    tour = np.empty(n, dtype=np.int64)
+    v = 0
+    for k in range(n):
+        tour[k] = v
+        v = int(s[v])
+    return tour
+
+
+def _objective_scale(costs: np.ndarray, integral: bool) -> float:
+    """Power of two that brings a float matrix's largest arc near 1000.
+
+    HiGHS' absolute tolerances (mip_abs_gap 1e-6, feasibility 1e-7) assume objective
+    values of ordinary size; covariance costs are often ~1e-3. A power of two scales
+    exactly, so bounds convert back without rounding. Integral matrices keep scale 1
+    so HiGHS can exploit the integral objective.
+    """
+    if integral:
+        return 1.0
+    top = float(np.abs(costs).max())
+    if top == 0.0:
+        return 1.0
+    return float(2.0 ** round(math.log2(1000.0 / top)))
+
+
+class _CvxpyRelaxation:
+    """Each round: one cvxpy Problem (one boolean vector, sparse constraint matrices)."""
+
+    def __init__(self, form: _Formulation, threads: int) -> None:
+        import cvxpy as cp
+
+        self.cp = cp
+        self.form = form
+        self.x = cp.Variable(form.m, boolean=True)
+        self.degree = form.degree_matrix @ self.x == form.degree_rhs
+        self.objective = cp.Minimize(form.cost @ self.x)
+        self.threads = threads
+
+    def solve(self, time_limit: float, upper: float | None, incumbent: np.ndarray | None) -> _RoundResult:
+        cp = self.cp
+        cons = [self.degree]
+        if self.form.cut_rows:
+            cons.append(self.form.cut_matrix() @ self.x <= np.array(self.form.cut_rhs))
+        prob = cp.Problem(self.objective, cons)
+        opts: dict[str, object] = {"mip_rel_gap": 0.0, "time_limit": max(time_limit, 0.01), "threads": self.threads}
+        if upper is not None:
+            opts["objective_bound"] = upper
+        try:
+            with warnings.catch_warnings():
+                # cvxpy flags every time-limited MIP as "may be inaccurate"; the round
+                # result is interpreted from HiGHS' own solution status instead
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+                prob.solve(solver="HIGHS", **opts)
+        except cp.error.SolverError:
+            return _RoundResult(False, None, -math.inf)
+        info = prob.solver_stats.extra_stats
+        res = _interpret(prob.status == cp.OPTIMAL, info, None if self.x.value is None else np.asarray(self.x.value))
+        res.solver_seconds = float(prob.solver_stats.solve_time or 0.0)
+        return res
+
+
+class _HighspyRelaxation:
+    """One persistent HiGHS model: cuts appended with addRows, the best tour as MIP start."""
+
+    def __init__(self, form: _Formulation, threads: int) -> None:
+        import highspy
+
+        self.hp = highspy
+        self.form = form
+        h = highspy.Highs()
+        h.silent()
+        h.setOptionValue("mip_rel_gap", 0.0)
+        h.setOptionValue("threads", threads)
+        lp = highspy.HighsLp()
+        lp.num_col_ = form.m
+        lp.num_row_ = form.degree_rhs.size
+        lp.col_cost_ = form.cost.astype(np.float64)
+        lp.col_lower_ = np.zeros(form.m)
+        lp.col_upper_ = np.ones(form.m)
+        lp.row_lower_ = form.degree_rhs.astype(np.float64)
+        lp.row_upper_ = form.degree_rhs.astype(np.float64)
+        a = form.degree_matrix.tocsc()
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = a.indptr.astype(np.int32)
+        lp.a_matrix_.index_ = a.indices.astype(np.int32)
+        lp.a_matrix_.value_ = a.data.astype(np.float64)
+        lp.integrality_ = [highspy.HighsVarType.kInteger] * form.m
+        h.passModel(lp)
+        self.h = h
+        self.rows_added = 0
+
+    def solve(self, time_limit: float, upper: float | None, incumbent: np.ndarray | None) -> _RoundResult:
+        hp, h, form = self.hp, self.h, self.form
+        new = form.cut_rows[self.rows_added:]
+        if new:
+            lengths = np.fromiter((r.size for r in new), dtype=np.int64, count=len(new))
+            starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int32)
+            idx = np.concatenate(new).astype(np.int32)
+            rhs = np.array(form.cut_rhs[self.rows_added:], dtype=np.float64)
+            h.addRows(len(new), np.full(len(new), -hp.kHighsInf), rhs, idx.size, starts, idx, np.ones(idx.size))
+            self.rows_added = len(form.cut_rows)
+        h.setOptionValue("time_limit", max(time_limit, 0.01))
+        if upper is not None:
+            h.setOptionValue("objective_bound", upper)
+        if incumbent is not None:
+            sol = hp.HighsSolution()
+            sol.col_value = list(incumbent.astype(np.float64))
+            sol.value_valid = True
+            h.setSolution(sol)
+        h.run()
+        finished = h.getModelStatus() == hp.HighsModelStatus.kOptimal
+        info = h.getInfo()
+        x = np.asarray(h.getSolution().col_value) if info.primal_solution_status == 2 else None
+        res = _interpret(finished, info, x)
+        res.solver_seconds = float(h.getRunTime())
+        return res
+
+
+def _interpret(finished: bool, info: object, x: np.ndarray | None) -> _RoundResult:
+    """Turn HiGHS' info into a round result; only a feasible integer point counts."""
+    bound = -math.inf
+    if info is not None:
+        b = float(getattr(info, "mip_dual_bound", -math.inf))
+        if math.isfinite(b):
+            bound = b
+        if getattr(info, "primal_solution_status", 2) != 2:
+            x = None
+    if x is not None:
+        if x.size == 0 or not np.all(np.isfinite(x)) or np.abs(x - np.round(x)).max() > 1e-4:
+            x = None
+    if finished and x is not None and not math.isfinite(bound):
+        bound = float(getattr(info, "objective_function_value", -math.inf))
+    return _RoundResult(finished, x, bound)
+
+
+_banner_diverted = False
+
+
+def _divert_highs_banner(highspy: object) -> None:
+    """Create the process's first HiGHS object with C-level stdout sent to stderr.
+
+    HiGHS prints its copyright banner on the C stdout when the first ``Highs`` object
+    of a process is built, before any option can silence it; on stdout it would
+    corrupt ``covtsp solve --json``. Later objects print nothing.
+    """
+    global _banner_diverted
+    if _banner_diverted:
+        return
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError, AttributeError):  # no usable fd 1: nothing to protect
+        highspy.Highs()  # type: ignore[attr-defined]
+        _banner_diverted = True
+        return
+    try:
+        os.dup2(2, 1)
+        highspy.Highs()  # type: ignore[attr-defined]
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    _banner_diverted = True
+
+
+def _as_bound(lower: float, scale: float, integral: bool) -> float:
+    """A relaxation bound in the instance's units.
+
+    On an integral matrix every tour costs an integer, so the bound is rounded up,
+    after allowing for HiGHS' tolerances (5611.0000000000055 -> 5611, 5619.9999999 -> 5620).
+    """
+    value = lower / scale
+    if integral and math.isfinite(value):
+        value = float(math.ceil(value - min(0.01, 1e-6 * max(1.0, abs(value)))))
+    return value
+
+
+def _tour_to_x(form: _Formulation, tour: np.ndarray) -> np.ndarray:
+    x = np.zeros(form.m)
+    x[form.index[tour, np.roll(tour, -1)]] = 1.0
+    return x
+
+
+class MILP:
+    """Exact MILP (cvxpy + HiGHS by default) with subtour cuts generated round by round."""
+
+    name: ClassVar[str] = "milp"
+    capabilities: ClassVar[Capabilities] = Capabilities(
+        exact=True,
+        seeded=False,
+        honours_time_limit=True,
+        uses_iterations=True,
+        needs_budget=False,
+        max_size=MAX_N,
+        summary=f"exact MILP, Eqs. 6-9 / DFJ with lazy subtour cuts, cvxpy+HiGHS (n <= {MAX_N}; force=true for more)",
+    )
+    uses_initial_tour: ClassVar[bool] = True
+
+    @dataclass(frozen=True)
+    class Params:
+        """Parameters.
+
+        backend
+            ``cvxpy`` (default: cvxpy builds each round's model for HiGHS) or
+            ``highspy`` (HiGHS driven directly, model kept between rounds).
+        force
+            Accept n above the declared maximum size.
+        cutoff
+            Tell HiGHS the best tour's cost as an objective cutoff (prunes nodes
+            that cannot beat it).
+        threads
+            HiGHS threads (HiGHS' MIP search is mostly serial).
+        """
+
+        backend: Literal["cvxpy", "highspy"] = "cvxpy"
+        force: bool = False
+        cutoff: bool = True
+        threads: int = 1
+
+    def warmup(self) -> None:
+        import cvxpy  # noqa: F401 - loaded before the clock starts
+        import highspy
+
+        _divert_highs_banner(highspy)
+
+    def solve(
+        self,
+        instance: Instance,
+        *,
+        params: Params,
+        budget: Budget,
+        rng: np.random.Generator,
+        initial_tour: np.ndarray | None = None,
+    ) -> SolverOutput:
+        n = instance.n
+        costs = instance.costs
+        if n > MAX_N and not params.force:
+            return SolverOutput(
+                tour=None, status=Status.ERROR, stop_reason=StopReason.ERROR,
+                message=f"milp is limited to n <= {MAX_N} (the model has n(n-1) binaries and rounds "
+                f"grow fast); this instance has n = {n}; pass force=true to try anyway",
+            )
+        if n == 2:
+            cost = float(costs[0, 1] + costs[1, 0])
+            return SolverOutput(tour=np.array([0, 1]), status=Status.OPTIMAL, lower_bound=cost, iterations=0,
+                                history=((budget.elapsed(), cost),))
+
+        from covtsp.solvers.greedy import nearest_neighbour_tour
+        from covtsp.tour import tour_cost
+
+        history: list[tuple[float, float]] = []
+        best = np.asarray(initial_tour, dtype=np.int64) if initial_tour is not None else nearest_neighbour_tour(costs, instance.start)
+        best_cost = tour_cost(costs, best)
+        if initial_tour is not None:
+            nn = nearest_neighbour_tour(costs, instance.start)
+            if tour_cost(costs, nn) < best_cost:
+                best, best_cost = nn, tour_cost(costs, nn)
+        history.append((budget.elapsed(), best_cost))
+
+        symmetric = instance.is_symmetric
+        scale = _objective_scale(costs, instance.is_integral)
+        form = _Formulation.build(costs, symmetric, scale)
+        relax_cls = _HighspyRelaxation if params.backend == "highspy" else _CvxpyRelaxation
+        relax = relax_cls(form, params.threads)
+        # the cutoff must let the best tour (cost best_cost) through: a hair above it
+        slack = 0.5 if instance.is_integral else 1e-7 * max(1.0, abs(best_cost * scale))
+
+        lower = -math.inf
+        rounds = 0
+        stop = StopReason.COMPLETED
+        overhead = 0.0  # model building + read-out time of the last round, outside HiGHS
+        proven = False
+        while True:
+            if budget.iterations_up(rounds):
+                stop = StopReason.ITERATION_LIMIT
+                break
+            left = budget.remaining() - overhead * 1.5 - _ROUND_MARGIN_S
+            if left <= 0.0:
+                stop = StopReason.TIME_LIMIT
+                break
+            t0 = time.perf_counter()
+            upper = best_cost * scale + slack if params.cutoff else None
+            res = relax.solve(min(left, 1e9), upper, _tour_to_x(form, best))
+            rounds += 1
+            overhead = max(0.0, time.perf_counter() - t0 - res.solver_seconds)
+            if res.bound > lower:
+                lower = res.bound
+            if res.x is None:
+                stop = StopReason.TIME_LIMIT if not res.finished else StopReason.ERROR
+                break
+            succ = form.successors(res.x)
+            cycles = cycles_of(succ)
+            if len(cycles) == 1:
+                tour = cycles[0]
+                c = tour_cost(costs, tour)
+                if c < best_cost:
+                    best, best_cost = tour, c
+                    history.append((budget.elapsed(), best_cost))
+                if res.finished:
+                    proven = True
+                    break
+                stop = StopReason.TIME_LIMIT
+                break
+            patched = patch_cycles(costs, succ)
+            c = tour_cost(costs, patched)
+            if c < best_cost:
+                best, best_cost = patched, c
+                history.append((budget.elapsed(), best_cost))
+            if _as_bound(lower, scale, instance.is_integral) >= best_cost - 1e-9 * max(1.0, abs(best_cost)):
+                proven = True  # the relaxation cannot beat the tour we have
+                break
+            for cyc in cycles:
+                row, rhs = form.cut(cyc)
+                form.cut_rows.append(row)
+                form.cut_rhs.append(rhs)
+            if not res.finished:
+                stop = StopReason.TIME_LIMIT
+                break
+
+        lb = _as_bound(lower, scale, instance.is_integral) if math.isfinite(lower) else None
+        kind = "symmetric formulation (Eqs. 6-9)" if symmetric else "directed formulation (DFJ)"
+        msg = f"{kind}; {rounds} rounds, {len(form.cut_rows)} subtour cuts, backend {params.backend}"
+        if proven:
+            # the proof: a relaxation's optimum equals this tour's cost (to HiGHS' tolerances)
+            return SolverOutput(tour=best, status=Status.OPTIMAL, stop_reason=StopReason.COMPLETED,
+                                lower_bound=best_cost,
+                                iterations=rounds, history=history, message=msg)
+        if lb is not None:
+            lb = min(lb, best_cost)
+        return SolverOutput(tour=best, status=Status.FEASIBLE, stop_reason=stop, lower_bound=lb,
+                            iterations=rounds, history=history, message=msg)
+
+
+__all__ = ["MILP", "patch_cycles", "cycles_of", "MAX_N"]

@@ -1,0 +1,165 @@
+"""OR-Tools RoutingModel adapter: one vehicle from the start depot, local search.
+
+The routing library only takes integer arc costs: the matrix is scaled inside this
+adapter with :func:`covtsp.solvers._scaling.scale_costs` (integral matrices unchanged;
+float matrices scaled so that the largest arc becomes ``max_value`` = 10^6 by default,
+i.e. scale factor ``10^6 / max arc``, with a shift when arcs are negative). The
+harness recomputes the returned tour's cost on the original float matrix.
+
+OR-Tools routing search is deterministic and takes no random seed: the harness's
+generator is not used (capabilities ``seeded=False``). Under a time limit the result
+still depends on how far the search got; with ``max_iterations`` (mapped to the
+search's ``solution_limit``) the run is reproducible. The guided-local-search
+metaheuristic never stops by itself, so the solver needs a budget.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar, Literal
+
+import numpy as np
+
+from covtsp.instance import Instance
+from covtsp.solver import Budget, Capabilities, SolverOutput, Status, StopReason
+from covtsp.solvers._scaling import DEFAULT_MAX_VALUE, scale_costs
+
+FirstSolution = Literal[
+    "AUTOMATIC", "PATH_CHEAPEST_ARC", "PATH_MOST_CONSTRAINED_ARC", "SAVINGS", "PARALLEL_SAVINGS",
+    "CHRISTOFIDES", "BEST_INSERTION", "PARALLEL_CHEAPEST_INSERTION", "SEQUENTIAL_CHEAPEST_INSERTION",
+    "LOCAL_CHEAPEST_INSERTION", "LOCAL_CHEAPEST_COST_INSERTION", "GLOBAL_CHEAPEST_ARC",
+    "LOCAL_CHEAPEST_ARC", "FIRST_UNBOUND_MIN_VALUE",
+]
+Metaheuristic = Literal[
+    "AUTOMATIC", "GREEDY_DESCENT", "GUIDED_LOCAL_SEARCH", "SIMULATED_ANNEALING", "TABU_SEARCH",
+    "GENERIC_TABU_SEARCH",
+]
+
+#: time kept back from the routing search for reading the solution out
+_READOUT_MARGIN_S = 0.02
+
+
+class ORToolsRouting:
+    """OR-Tools routing (first-solution strategy + local-search metaheuristic)."""
+
+    name: ClassVar[str] = "ortools"
+    capabilities: ClassVar[Capabilities] = Capabilities(
+        exact=False,
+        seeded=False,
+        honours_time_limit=True,
+        uses_iterations=True,
+        needs_budget=True,
+        summary="OR-Tools routing, PATH_CHEAPEST_ARC + GUIDED_LOCAL_SEARCH by default (deterministic, no seed)",
+    )
+    uses_initial_tour: ClassVar[bool] = True
+
+    @dataclass(frozen=True)
+    class Params:
+        """Parameters.
+
+        first_solution
+            ``FirstSolutionStrategy`` name (ignored when an initial tour is given).
+        metaheuristic
+            ``LocalSearchMetaheuristic`` name.
+        max_value
+            Largest scaled arc cost for non-integral matrices.
+        """
+
+        first_solution: FirstSolution = "PATH_CHEAPEST_ARC"
+        metaheuristic: Metaheuristic = "GUIDED_LOCAL_SEARCH"
+        max_value: int = DEFAULT_MAX_VALUE
+
+        def __post_init__(self) -> None:
+            if self.max_value < 1:
+                raise ValueError("max_value must be >= 1")
+
+    def warmup(self) -> None:
+        from ortools.constraint_solver import pywrapcp  # noqa: F401 - loaded before the clock
+
+    def solve(
+        self,
+        instance: Instance,
+        *,
+        params: Params,
+        budget: Budget,
+        rng: np.random.Generator,
+        initial_tour: np.ndarray | None = None,
+    ) -> SolverOutput:
+        from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+
+        n = instance.n
+        start = instance.start
+        scaled = scale_costs(instance.costs, max_value=params.max_value)
+        manager = pywrapcp.RoutingIndexManager(n, 1, start)
+        routing = pywrapcp.RoutingModel(manager)
+        transit = routing.RegisterTransitMatrix(scaled.ints.tolist())
+        routing.SetArcCostEvaluatorOfAllVehicles(transit)
+
+        search = pywrapcp.DefaultRoutingSearchParameters()
+        search.first_solution_strategy = getattr(routing_enums_pb2.FirstSolutionStrategy, params.first_solution)
+        search.local_search_metaheuristic = getattr(routing_enums_pb2.LocalSearchMetaheuristic, params.metaheuristic)
+        if budget.max_iterations is not None:
+            search.solution_limit = int(budget.max_iterations)
+        if budget.time_limit is not None:
+            ms = int(1000 * max(0.001, budget.remaining() - _READOUT_MARGIN_S))
+            search.time_limit.FromMilliseconds(max(1, ms))
+
+        history: list[tuple[float, float]] = []
+
+        def record() -> None:
+            value = routing.CostVar().Value() / scaled.factor + n * scaled.shift
+            history.append((budget.elapsed(), float(value)))
+
+        routing.AddAtSolutionCallback(record)
+
+        if initial_tour is not None:
+            t = np.asarray(initial_tour, dtype=np.int64)
+            k = int(np.flatnonzero(t == start)[0])
+            route = np.roll(t, -k)[1:].tolist()  # the depot is implicit at both ends
+            assignment = routing.ReadAssignmentFromRoutes([route], True)
+            if assignment is None:
+                raise RuntimeError("OR-Tools rejected the initial tour")
+            solution = routing.SolveFromAssignmentWithParameters(assignment, search)
+        else:
+            solution = routing.SolveWithParameters(search)
+
+        status_name = _status_name(routing)
+        if solution is None:
+            return SolverOutput(
+                tour=None, status=Status.NO_SOLUTION,
+                stop_reason=StopReason.TIME_LIMIT if budget.time_up() else StopReason.ERROR,
+                message=f"OR-Tools routing found no solution ({status_name})",
+            )
+        tour = []
+        index = routing.Start(0)
+        while not routing.IsEnd(index):
+            tour.append(manager.IndexToNode(index))
+            index = solution.Value(routing.NextVar(index))
+        if budget.max_iterations is not None and len(history) >= budget.max_iterations:
+            stop = StopReason.ITERATION_LIMIT
+        elif budget.time_limit is not None and budget.elapsed() >= 0.95 * budget.time_limit:
+            stop = StopReason.TIME_LIMIT
+        else:
+            stop = StopReason.COMPLETED  # a local optimum (no metaheuristic) or an exhausted search
+        return SolverOutput(
+            tour=np.asarray(tour, dtype=np.int64),
+            status=Status.FEASIBLE,
+            stop_reason=stop,
+            iterations=len(history),
+            history=history,
+            message=f"OR-Tools {status_name}; scale factor {scaled.factor:g}; deterministic (seed unused)",
+        )
+
+
+def _status_name(routing: object) -> str:
+    """The routing status as its enum name (ROUTING_SUCCESS, ...) for messages."""
+    from ortools.constraint_solver import routing_enums_pb2
+
+    try:
+        code = int(routing.status())  # type: ignore[attr-defined]
+        return routing_enums_pb2.RoutingSearchStatus.Value.Name(code)
+    except Exception:  # noqa: BLE001 - only used in messages
+        return "status unknown"
+
+
+__all__ = ["ORToolsRouting"]

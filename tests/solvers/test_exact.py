@@ -1,0 +1,193 @@
+"""Exact solvers: milp, cpsat and held-karp agree, milp's model pieces are right."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import covtsp
+from covtsp.instance import Instance
+from covtsp.solver import Status
+from covtsp.solvers import milp as milp_module
+from covtsp.solvers.held_karp import held_karp
+from covtsp.solvers.milp import _Formulation, cycles_of, patch_cycles
+from tests.solvers.conftest import brute_force, close, fixture_instance, fixture_optimum, recompute_cost
+
+
+@st.composite
+def small_instances(draw: st.DrawFn) -> Instance:
+    """n <= 9: asymmetric / symmetric integer, many zero-cost arcs, or small floats."""
+    n = draw(st.integers(2, 9))
+    kind = draw(st.sampled_from(["asymmetric", "symmetric", "zero-cost", "float", "float-symmetric"]))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    if kind == "asymmetric":
+        c = rng.integers(0, 100, size=(n, n)).astype(float)
+    elif kind == "symmetric":
+        c = rng.integers(1, 50, size=(n, n)).astype(float)
+        c = np.triu(c, 1) + np.triu(c, 1).T
+    elif kind == "zero-cost":
+        c = rng.integers(0, 4, size=(n, n)) * rng.integers(0, 2, size=(n, n)).astype(float)  # ties everywhere
+    elif kind == "float":
+        c = rng.random((n, n)) * 10.0 ** rng.integers(-4, 3)
+    else:
+        c = rng.random((n, n)) * 1e-3
+        c = np.triu(c, 1) + np.triu(c, 1).T
+    start = draw(st.integers(0, n - 1))
+    return Instance(f"{kind}{n}", c, start=start)
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_instances())
+def test_exact_solvers_agree_with_held_karp(inst: Instance) -> None:
+    reference = held_karp(inst.costs, inst.start)[0] if inst.n > 2 else float(inst.costs[0, 1] + inst.costs[1, 0])
+    tol = 1e-9 * max(1.0, abs(reference))
+    for name in ("held-karp", "milp"):
+        res = covtsp.solve(inst, name, seed=0, bound=False)
+        assert res.status is Status.OPTIMAL, res.message
+        assert close(res.cost, reference), (name, res.cost, reference)
+        assert close(recompute_cost(inst.costs, res.tour), res.cost)
+        assert res.lower_bound <= reference + tol
+    res = covtsp.solve(inst, "cpsat", seed=0, bound=False, num_workers=1)
+    assert res.ok, res.message
+    assert close(recompute_cost(inst.costs, res.tour), res.cost)
+    assert res.lower_bound is not None and res.lower_bound <= reference + tol
+    if inst.is_integral:
+        assert res.status is Status.OPTIMAL and close(res.cost, reference)
+    else:
+        # optimal for the costs rounded at scale max_value / max arc: off by at most n * max arc / 10^6
+        slack = inst.n * float(np.abs(inst.costs).max()) / 1e6
+        assert res.cost <= reference + slack + tol
+        assert res.lower_bound >= reference - slack - tol
+
+
+@pytest.mark.parametrize(
+    "name,params",
+    [("milp", {}), ("milp", {"backend": "highspy"}), ("cpsat", {}), ("held-karp", {"force": "true"})],
+)
+def test_br17_optimum_is_39(name: str, params: dict[str, str]) -> None:
+    inst = fixture_instance("br17")
+    res = covtsp.solve(inst, name, seed=4, time_limit=60, **params)
+    assert res.status is Status.OPTIMAL, res.message
+    assert res.cost == res.lower_bound == fixture_optimum("br17", inst) == 39.0
+
+
+@pytest.mark.parametrize("name,params", [("milp", {}), ("milp", {"backend": "highspy"}), ("cpsat", {})])
+def test_time_limited_exact_run_returns_a_tour_and_an_honest_bound(name: str, params: dict[str, str]) -> None:
+    from covtsp import tsplib
+    from tests.shared_data import tsplib_dir, tsplib_optima
+
+    inst = tsplib.read(tsplib_dir() / "ftv70.atsp")
+    optimum = tsplib_optima()["ftv70"]
+    res = covtsp.solve(inst, name, seed=0, time_limit=0.4, bound=False, **params)
+    assert res.ok, res.message
+    assert close(recompute_cost(inst.costs, res.tour), res.cost) and res.cost >= optimum
+    assert res.lower_bound is None or res.lower_bound <= optimum
+    if res.status is Status.FEASIBLE:
+        assert res.stop_reason.value == "time_limit"
+
+
+def test_milp_uses_the_symmetric_formulation_for_symmetric_costs() -> None:
+    inst = fixture_instance("sym6")
+    res = covtsp.solve(inst, "milp", bound=False)
+    assert res.status is Status.OPTIMAL and res.cost == 6.0
+    assert "symmetric formulation" in res.message
+    res = covtsp.solve(fixture_instance("asym4"), "milp", bound=False)
+    assert res.cost == 4.0 and "directed formulation" in res.message
+
+
+def test_milp_backends_and_cutoff_give_the_same_optimum() -> None:
+    inst = fixture_instance("rand12")
+    costs = {
+        (backend, cutoff): covtsp.solve(inst, "milp", backend=backend, cutoff=cutoff, bound=False).cost
+        for backend in ("cvxpy", "highspy")
+        for cutoff in (True, False)
+    }
+    assert len(set(costs.values())) == 1
+    assert close(next(iter(costs.values())), held_karp(inst.costs, inst.start)[0])
+
+
+def test_milp_one_round_gives_a_tour_and_a_valid_bound() -> None:
+    # after one round the model is the assignment relaxation: its value bounds the optimum
+    inst = fixture_instance("rand12")
+    optimum = held_karp(inst.costs, inst.start)[0]
+    res = covtsp.solve(inst, "milp", max_iterations=1, bound=False)
+    assert res.ok and res.iterations == 1
+    assert res.lower_bound is not None and res.lower_bound <= optimum + 1e-9
+    assert res.cost >= optimum
+    if res.status is Status.FEASIBLE:
+        assert res.stop_reason.value == "iteration_limit"
+
+
+def test_milp_keeps_a_good_initial_tour() -> None:
+    inst = fixture_instance("rand12")
+    optimum, tour = held_karp(inst.costs, inst.start)
+    res = covtsp.solve(inst, "milp", initial_tour=tour, max_iterations=1, bound=False)
+    assert close(res.cost, optimum)
+    # one round's relaxation may already meet the initial tour's cost, proving it
+    assert res.lower_bound <= optimum + 1e-9
+
+
+def test_milp_refuses_above_its_size_unless_forced(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(milp_module, "MAX_N", 5)
+    inst = fixture_instance("floats")  # n = 8
+    res = covtsp.solve(inst, "milp")
+    assert res.status is Status.ERROR and "force=true" in res.message and not res.tour
+    res = covtsp.solve(inst, "milp", force="true", bound=False)
+    assert res.status is Status.OPTIMAL
+    assert close(res.cost, brute_force(inst.costs, inst.start))
+
+
+def test_cpsat_refuses_above_its_size_unless_forced(monkeypatch: pytest.MonkeyPatch) -> None:
+    from covtsp.solvers import cpsat as cpsat_module
+
+    monkeypatch.setattr(cpsat_module, "MAX_N", 5)
+    inst = fixture_instance("asym4").replace(costs=np.pad(fixture_instance("asym4").costs, (0, 2), constant_values=3.0))
+    res = covtsp.solve(inst, "cpsat")
+    assert res.status is Status.ERROR and "force=true" in res.message
+    res = covtsp.solve(inst, "cpsat", force=True, bound=False)
+    assert res.status is Status.OPTIMAL and close(res.cost, brute_force(inst.costs, inst.start))
+
+
+@pytest.mark.parametrize("symmetric", [False, True])
+def test_subtour_cut_is_violated_by_the_subtour_and_kept_by_every_tour(symmetric: bool) -> None:
+    rng = np.random.default_rng(3)
+    n = 7
+    c = rng.random((n, n))
+    if symmetric:
+        c = c + c.T
+    form = _Formulation.build(c, symmetric, 1.0)
+    subtours = [np.array([0, 2, 5]), np.array([1, 3, 4, 6])]
+    for s in subtours:
+        row, rhs = form.cut(s)
+        x = np.zeros(form.m)
+        # the solution made of exactly these two cycles violates both cuts
+        for cyc in subtours:
+            x[form.index[cyc, np.roll(cyc, -1)]] = 1.0
+        assert x[row].sum() > rhs
+        # every Hamiltonian tour satisfies them
+        for _ in range(20):
+            t = rng.permutation(n)
+            y = np.zeros(form.m)
+            y[form.index[t, np.roll(t, -1)]] = 1.0
+            assert y[row].sum() <= rhs
+        # degree rows: every tour meets them exactly
+        assert np.allclose(form.degree_matrix @ y, form.degree_rhs)
+
+
+def test_patch_cycles_joins_cycles_by_the_cheapest_exchange() -> None:
+    rng = np.random.default_rng(5)
+    c = rng.random((6, 6))
+    succ = np.array([1, 2, 0, 4, 5, 3])  # cycles (0 1 2) and (3 4 5)
+    assert len(cycles_of(succ)) == 2
+    tour = patch_cycles(c, succ)
+    assert sorted(tour.tolist()) == list(range(6))
+    # the cheapest merge of two 3-cycles, by enumerating all 9 arc pairs
+    base = sum(c[i, succ[i]] for i in range(6))
+    best = min(
+        base - c[a, succ[a]] - c[b, succ[b]] + c[a, succ[b]] + c[b, succ[a]]
+        for a in (0, 1, 2)
+        for b in (3, 4, 5)
+    )
+    assert close(recompute_cost(c, tour.tolist()), best)
