@@ -1,12 +1,9 @@
-"""Fig. 6 pipeline on the smoke setting: CSV shape, invariants, figure, resume."""
+"""Fig. 6 pipeline on the smoke setting (through ``covtsp repro all --smoke``): CSV shape, invariants, figure."""
 
 from __future__ import annotations
 
 import csv
 import json
-import sqlite3
-import subprocess
-import sys
 
 import pytest
 
@@ -14,11 +11,9 @@ from covtsp.repro import fig6
 
 
 @pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fig6")
-    cmd = [sys.executable, "-m", "covtsp", "repro", "fig6", "--smoke", "--out", str(out), "--jobs", "2", "--quiet"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr
+def smoke_run(smoke_all):
+    """Fig. 6's outputs of the shared ``covtsp repro all --smoke`` run (tests/repro/conftest.py)."""
+    out, cmd, _ = smoke_all
     return out, cmd
 
 
@@ -59,14 +54,5 @@ def test_summary_markdown_and_figure(smoke_run):
     assert (out / "fig6.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "fig6.pdf").read_bytes()[:5] == b"%PDF-"
 
-
-def test_rerun_resumes_from_the_store(smoke_run):
-    out, cmd = smoke_run
-    db = out / "repro.sqlite"
-    with sqlite3.connect(db) as con:
-        before = con.execute("SELECT COUNT(*), MAX(id) FROM runs WHERE experiment = 'fig6'").fetchone()
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    with sqlite3.connect(db) as con:
-        after = con.execute("SELECT COUNT(*), MAX(id) FROM runs WHERE experiment = 'fig6'").fetchone()
-    assert after == before  # nothing re-solved, nothing stored twice
+# resuming (nothing re-solved, nothing stored twice) is tested for every experiment at once in
+# tests/repro/test_tables.py::test_rerun_resumes_every_experiment_from_the_store

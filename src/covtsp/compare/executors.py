@@ -29,6 +29,16 @@ from covtsp.compare.sweep import Task, instance_payload
 from covtsp.errors import CovtspInputError
 
 
+def shared_data(task: Any, *, with_data: bool = True) -> tuple[str, Any]:
+    """(key, data) of what a task shares with other tasks: the instance matrix of a
+    solver run (sent once per instance), nothing for a generic call task
+    (:class:`covtsp.compare.calls.CallTask`, whose payload carries everything)."""
+    inst = getattr(task, "inst", None)
+    if inst is None:
+        return "", None
+    return inst.hash, (instance_payload(inst.instance) if with_data else None)
+
+
 class Executor(Protocol):
     """What the runner needs from an executor."""
 
@@ -83,9 +93,11 @@ class LocalExecutor:
         n = min(self.jobs, len(tasks))
         for _ in range(n):
             todo.put(None)
-        payloads: dict[str, tuple[Any, ...]] = {}
+        payloads: dict[str, Any] = {}
         for t in tasks:
-            payloads.setdefault(t.inst.hash, instance_payload(t.inst.instance))
+            k, data = shared_data(t)
+            if k not in payloads:
+                payloads[k] = data
 
         def drive(worker: IsolatedWorker) -> None:
             # The worker process is started from this thread (PR_SET_PDEATHSIG follows
@@ -98,7 +110,7 @@ class LocalExecutor:
                 task = todo.get()
                 if task is None:
                     break
-                outcome = worker.run(task.payload(), payloads[task.inst.hash])
+                outcome = worker.run(task.payload(), payloads[shared_data(task, with_data=False)[0]])
                 if self._stop.is_set() or worker.aborted:
                     break
                 done.put((task, outcome))
@@ -229,13 +241,17 @@ class DaskExecutor:
         # ship each matrix once, not once per run
         instances: dict[str, Any] = {}
         for t in tasks:
-            if t.inst.hash not in instances:
-                instances[t.inst.hash] = client.scatter(instance_payload(t.inst.instance), hash=False)
+            k, _ = shared_data(t, with_data=False)
+            if k not in instances:
+                data = shared_data(t)[1]
+                instances[k] = None if data is None else client.scatter(data, hash=False)
         by_future: dict[Any, Task] = {}
         for i, t in enumerate(tasks):
+            k, _ = shared_data(t, with_data=False)
+            tag = k[:12] if k else getattr(t, "task_hash", "")[:12]
             fut = client.submit(
-                dask_task, t.payload(), instances[t.inst.hash], self.settings,
-                key=f"covtsp-run-{i}-{t.solver}-{t.seed}-{t.inst.hash[:12]}-{os.getpid()}-{id(self)}",
+                dask_task, t.payload(), instances[k], self.settings,
+                key=f"covtsp-run-{i}-{t.solver.replace(':', '-')}-{t.seed}-{tag}-{os.getpid()}-{id(self)}",
                 pure=False, retries=0,
             )
             by_future[fut] = t

@@ -5,7 +5,9 @@ which then plays the parent). It talks over two inherited pipe file descriptors
 wrapped as :class:`multiprocessing.connection.Connection` (pickled messages):
 
 parent -> worker
-    ``("warm", solvers, plugins)``, ``("run", payload, instance, plugins)``, ``("stop",)``
+    ``("warm", solvers, plugins)``, ``("run", payload, instance, plugins)``, ``("stop",)``;
+    a payload with ``kind == "call"`` is a generic task (:mod:`covtsp.compare.calls`:
+    call a function, return its dict) and has no instance
 worker -> parent
     ``("ready", pid)`` once at start; ``("warmed", {solver: error})``;
     for a run ``("started",)`` after imports and warm-up (the parent's deadline starts
@@ -160,7 +162,19 @@ def serve(inp: Connection, out: Connection) -> None:
                         errors[solver] = f"{type(exc).__name__}: {exc}"
             out.send(("warmed", errors))
         elif kind == "run":
-            out.send(("result", worker.run(msg[1], msg[2], msg[3])))
+            payload = msg[1]
+            if payload.get("kind") == "call":  # a generic task (covtsp.compare.calls)
+                from covtsp.compare import plugins as plugin_mod
+                from covtsp.compare.calls import execute_call
+
+                try:
+                    plugin_mod.load_all(msg[3])
+                except Exception:  # noqa: BLE001, S110 - the call reports its own import errors
+                    pass
+                out.send(("started",))
+                out.send(("result", execute_call(payload)))
+            else:
+                out.send(("result", worker.run(payload, msg[2], msg[3])))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -229,8 +229,8 @@ def summarise(rows: Sequence[Mapping[str, Any]], config: Fig6Config) -> dict[str
 def markdown(summary: Mapping[str, Any]) -> str:
     """The summary as a markdown table (ours beside the paper's time)."""
     lines = [
-        f"Fig. 6 ({summary['setting']}): total distance over the instances of each size; time = mean "
-        "solver time per instance; gap = mean gap to the best tour found for the instance.",
+        (f"Fig. 6 ({summary['setting']}): total distance over the instances of each size; time = mean "
+         "solver time per instance; gap = mean gap to the best tour found for the instance."),
         "",
         "| n | algorithm | solved | total distance | mean gap to best % | mean time s | budget s | paper time s |",
         "|---|---|---|---|---|---|---|---|",
