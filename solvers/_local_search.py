@@ -1,0 +1,643 @@
+"""Compiled local-search kernels shared by two-opt, or-opt and the GA (private).
+
+Tours are arrays ``tour`` (position -> node) with the inverse ``pos`` (node ->
+position); every move is evaluated in O(1) and applied in place, so one kernel
+serves symmetric and asymmetric costs alike:
+
+* **2-opt** removes arcs ``(x, x1)``, ``(y, y1)``, adds ``(x, y)``, ``(x1, y1)`` and
+  reverses the path ``x1 .. y``. On asymmetric costs the reversed path is re-costed
+  in its new direction: prefix sums of the forward arc costs (``F``) and of the
+  backward ones (``G``) give both path costs in O(1).
+* **or-opt** moves a segment of 1..``max_segment`` nodes elsewhere *without*
+  reversal (a pure ATSP move).
+* **or-3opt** (segment insertion of any length, the reversal-free 3-opt move
+  "a b c -> a c b") removes ``(x, x1)``, ``(y, y1)``, ``(z, z1)`` in tour order and
+  adds ``(x, y1)``, ``(z, x1)``, ``(y, z1)``: the paths ``x1..y`` and ``y1..z``
+  swap places. It subsumes or-opt.
+
+Candidate moves come from neighbour lists (K cheapest successors / predecessors
+of each node) with the usual positive-gain pruning, and a FIFO work queue plays
+the role of don't-look bits: a node is looked at again only when an arc at it
+changed. The kernels stop after ``max_moves`` improving moves so the Python
+driver can check the clock between chunks.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numba import njit
+
+if TYPE_CHECKING:
+    from covtsp.instance import Instance
+    from covtsp.solver import Budget, SolverOutput
+
+#: move-type bits for :func:`local_search`
+TWO_OPT = 1
+OR_OPT = 2
+OR_3OPT = 4
+#: with TWO_OPT: take the best 2-opt move at a node instead of the first
+TWO_OPT_BEST = 8
+
+
+def neighbour_lists(costs: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """K cheapest successors and K cheapest predecessors of every node.
+
+    Returns
+    -------
+    (out, inn)
+        ``out[i]`` are the nodes ``j != i`` with the smallest ``costs[i, j]``,
+        ``inn[j]`` the nodes ``i != j`` with the smallest ``costs[i, j]``, each row
+        sorted by cost (ties by node id, so the lists are deterministic).
+    """
+    n = costs.shape[0]
+    k = max(1, min(int(k), n - 1))
+    c = np.array(costs, dtype=np.float64, copy=True)
+    np.fill_diagonal(c, np.inf)
+    return _cheapest(c, k), _cheapest(np.ascontiguousarray(c.T), k)
+
+
+def _cheapest(c: np.ndarray, k: int) -> np.ndarray:
+    n = c.shape[0]
+    if k < n - 1:
+        part = np.argpartition(c, k, axis=1)[:, : k + 1]
+    else:
+        part = np.tile(np.arange(n), (n, 1))
+    vals = np.take_along_axis(c, part, axis=1)
+    # lexsort by (cost, node id): stable and reproducible
+    order = np.lexsort((part, vals), axis=1)
+    part = np.take_along_axis(part, order, axis=1)[:, :k]
+    return np.ascontiguousarray(part, dtype=np.int64)
+
+
+def move_eps(costs: np.ndarray) -> float:
+    """Smallest gain that counts as an improvement (guards float round-off)."""
+    scale = float(np.max(np.abs(costs))) if costs.size else 1.0
+    return 1e-9 * max(scale, 1e-300)
+
+
+# ---------------------------------------------------------------- random numbers
+# A tiny counter-free generator (xorshift64*) so kernels stay deterministic given the
+# seed handed in from the solver's numpy Generator (no global random state anywhere).
+
+
+@njit(cache=True)
+def rand_u64(state: np.ndarray) -> np.uint64:
+    x = state[0]
+    x ^= x >> np.uint64(12)
+    x ^= x << np.uint64(25)
+    x ^= x >> np.uint64(27)
+    state[0] = x
+    return x * np.uint64(2685821657736338717)
+
+
+@njit(cache=True)
+def rand_int(state: np.ndarray, k: int) -> int:
+    """Uniform integer in ``0 .. k-1``."""
+    return int(rand_u64(state) >> np.uint64(11)) % k
+
+
+@njit(cache=True)
+def rand_float(state: np.ndarray) -> float:
+    """Uniform float in [0, 1)."""
+    return float(rand_u64(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+# ---------------------------------------------------------------- tour helpers
+
+
+@njit(cache=True)
+def tour_cost(costs: np.ndarray, tour: np.ndarray) -> float:
+    n = tour.shape[0]
+    s = 0.0
+    for k in range(n - 1):
+        s += costs[tour[k], tour[k + 1]]
+    return s + costs[tour[n - 1], tour[0]]
+
+
+@njit(cache=True)
+def fill_pos(tour: np.ndarray, pos: np.ndarray) -> None:
+    for k in range(tour.shape[0]):
+        pos[tour[k]] = k
+
+
+@njit(cache=True)
+def fill_prefix(costs: np.ndarray, tour: np.ndarray, F: np.ndarray, G: np.ndarray) -> None:
+    """``F[k]`` / ``G[k]``: cost of the first k tour arcs forwards / backwards."""
+    n = tour.shape[0]
+    F[0] = 0.0
+    G[0] = 0.0
+    for k in range(n):
+        u = tour[k]
+        v = tour[k + 1] if k + 1 < n else tour[0]
+        F[k + 1] = F[k] + costs[u, v]
+        G[k + 1] = G[k] + costs[v, u]
+
+
+@njit(cache=True)
+def path_sum(P: np.ndarray, p: int, q: int, n: int) -> float:
+    """Sum of the tour arcs at positions p .. q-1 (cyclic), from prefix sums P."""
+    if p <= q:
+        return P[q] - P[p]
+    return P[n] - P[p] + P[q]
+
+
+@njit(cache=True)
+def two_opt_delta(costs: np.ndarray, tour: np.ndarray, pos: np.ndarray, x: int, y: int) -> float:
+    """Exact cost change of the 2-opt move (x, succ x), (y, succ y) -> (x, y), (succ x, succ y).
+
+    O(n) reference version (no prefix sums) used by tests to check the O(1) kernel.
+    """
+    n = tour.shape[0]
+    x1 = tour[(pos[x] + 1) % n]
+    y1 = tour[(pos[y] + 1) % n]
+    d = costs[x, y] + costs[x1, y1] - costs[x, x1] - costs[y, y1]
+    p = pos[x1]
+    while True:
+        u = tour[p]
+        if u == y:
+            break
+        v = tour[(p + 1) % n]
+        d += costs[v, u] - costs[u, v]
+        p = (p + 1) % n
+    return d
+
+
+@njit(cache=True)
+def two_opt_delta_fast(costs, pos, x, x1, y, y1, sym, F, G):
+    """O(1) cost change of the 2-opt move (x, x1), (y, y1) -> (x, y), (x1, y1).
+
+    On asymmetric costs the path x1 .. y is paid backwards afterwards: its forward
+    and backward costs come from the prefix sums F and G of the current tour.
+    """
+    n = pos.shape[0]
+    d = costs[x, y] + costs[x1, y1] - costs[x, x1] - costs[y, y1]
+    if not sym:
+        d += path_sum(G, pos[x1], pos[y], n) - path_sum(F, pos[x1], pos[y], n)
+    return d
+
+
+@njit(cache=True)
+def _reverse(tour: np.ndarray, pos: np.ndarray, i: int, j: int) -> None:
+    """Reverse the cyclic tour positions i .. j (inclusive) in place."""
+    n = tour.shape[0]
+    length = (j - i) % n + 1
+    for s in range(length // 2):
+        a = (i + s) % n
+        b = (j - s) % n
+        u = tour[a]
+        v = tour[b]
+        tour[a] = v
+        tour[b] = u
+        pos[v] = a
+        pos[u] = b
+
+
+@njit(cache=True)
+def _swap_adjacent(tour: np.ndarray, pos: np.ndarray, buf: np.ndarray, start: int, l1: int, l2: int) -> None:
+    """Cyclic positions start.. hold chunk P (l1 nodes) then chunk Q (l2): make it Q then P."""
+    n = tour.shape[0]
+    for s in range(l2):
+        buf[s] = tour[(start + l1 + s) % n]
+    for s in range(l1):
+        buf[l2 + s] = tour[(start + s) % n]
+    for s in range(l1 + l2):
+        p = (start + s) % n
+        tour[p] = buf[s]
+        pos[buf[s]] = p
+
+
+@njit(cache=True)
+def exchange(tour: np.ndarray, pos: np.ndarray, buf: np.ndarray, x: int, y: int, z: int) -> None:
+    """Apply the reversal-free 3-opt move: ``x [x1..y] [y1..z] z1`` -> ``x [y1..z] [x1..y] z1``.
+
+    The cycle is three chunks A = x1..y, B = y1..z, C = z1..x; the new cycle is
+    B A C, which is also A C B and C B A up to rotation, so the two shortest
+    adjacent chunks are swapped.
+    """
+    n = tour.shape[0]
+    px1 = (pos[x] + 1) % n
+    py1 = (pos[y] + 1) % n
+    pz1 = (pos[z] + 1) % n
+    la = (py1 - px1) % n
+    lb = (pz1 - py1) % n
+    lc = n - la - lb
+    if la + lb <= lb + lc and la + lb <= lc + la:
+        _swap_adjacent(tour, pos, buf, px1, la, lb)
+    elif lb + lc <= lc + la:
+        _swap_adjacent(tour, pos, buf, py1, lb, lc)
+    else:
+        _swap_adjacent(tour, pos, buf, pz1, lc, la)
+
+
+# ---------------------------------------------------------------- work queue
+
+
+@njit(cache=True)
+def _push(queue: np.ndarray, inq: np.ndarray, qs: np.ndarray, v: int) -> None:
+    if inq[v]:
+        return
+    n = queue.shape[0]
+    queue[(qs[0] + qs[1]) % n] = v
+    qs[1] += 1
+    inq[v] = True
+
+
+@njit(cache=True)
+def _pop(queue: np.ndarray, inq: np.ndarray, qs: np.ndarray) -> int:
+    n = queue.shape[0]
+    v = queue[qs[0]]
+    qs[0] = (qs[0] + 1) % n
+    qs[1] -= 1
+    inq[v] = False
+    return v
+
+
+@njit(cache=True)
+def queue_all(tour: np.ndarray, queue: np.ndarray, inq: np.ndarray, qs: np.ndarray) -> None:
+    """Put every node on the work queue (in tour order, so runs are reproducible)."""
+    qs[0] = 0
+    qs[1] = 0
+    inq[:] = False
+    for k in range(tour.shape[0]):
+        _push(queue, inq, qs, tour[k])
+
+
+@njit(cache=True)
+def queue_nodes(nodes: np.ndarray, queue: np.ndarray, inq: np.ndarray, qs: np.ndarray) -> None:
+    """Empty the work queue and put ``nodes`` on it."""
+    qs[0] = 0
+    qs[1] = 0
+    inq[:] = False
+    for k in range(nodes.shape[0]):
+        _push(queue, inq, qs, nodes[k])
+
+
+# ---------------------------------------------------------------- moves
+
+
+@njit(cache=True)
+def _two_opt_at(costs, tour, pos, nbr_out, a, sym, F, G, eps, queue, inq, qs, best):
+    """An improving 2-opt move with a new arc out of ``a`` (the first found, or the
+    best over both cases when ``best``); applies it. True if one was found."""
+    n = tour.shape[0]
+    k = nbr_out.shape[1]
+    bd = -eps
+    bx = -1
+    bx1 = -1
+    by = -1
+    by1 = -1
+    for case in range(2):
+        if case == 0:  # a = x, new arc x -> y
+            x = a
+            x1 = tour[(pos[x] + 1) % n]
+        else:  # a = x1, new arc x1 -> y1
+            x1 = a
+            x = tour[(pos[x1] - 1) % n]
+        cxx1 = costs[x, x1]
+        for t in range(k):
+            b = nbr_out[a, t]
+            g1 = cxx1 - costs[a, b]
+            if g1 <= eps:
+                break
+            if case == 0:
+                y = b
+                if y == x1:
+                    continue
+                y1 = tour[(pos[y] + 1) % n]
+            else:
+                y1 = b
+                y = tour[(pos[y1] - 1) % n]
+                if y == x1:
+                    continue
+            d = two_opt_delta_fast(costs, pos, x, x1, y, y1, sym, F, G)
+            if d < bd:
+                bd = d
+                bx = x
+                bx1 = x1
+                by = y
+                by1 = y1
+                if not best:
+                    break
+        if bx >= 0 and not best:
+            break
+    if bx < 0:
+        return False
+    _apply_two_opt(costs, tour, pos, bx, bx1, by, by1, sym, F, G)
+    _push(queue, inq, qs, bx)
+    _push(queue, inq, qs, bx1)
+    _push(queue, inq, qs, by)
+    _push(queue, inq, qs, by1)
+    return True
+
+
+@njit(cache=True)
+def _apply_two_opt(costs, tour, pos, x, x1, y, y1, sym, F, G):
+    n = tour.shape[0]
+    i = pos[x1]
+    j = pos[y]
+    length = (j - i) % n + 1
+    if sym and 2 * length > n:
+        # same cost either way on symmetric costs: reverse the shorter side y1 .. x
+        _reverse(tour, pos, pos[y1], pos[x])
+    else:
+        _reverse(tour, pos, i, j)
+    if not sym:
+        fill_prefix(costs, tour, F, G)
+
+
+@njit(cache=True)
+def _or_opt_at(costs, tour, pos, nbr_out, nbr_in, a, max_seg, sym, F, G, eps, buf, queue, inq, qs):
+    """First improving or-opt move of a segment that starts or ends at ``a``; applies it."""
+    n = tour.shape[0]
+    k = nbr_out.shape[1]
+    pa = pos[a]
+    for length in range(1, max_seg + 1):
+        if n - length < 3:
+            break
+        for side in range(2):
+            if side == 1 and length == 1:
+                break
+            if side == 0:
+                ps = pa
+            else:
+                ps = (pa - length + 1) % n
+            s1 = tour[ps]
+            sl = tour[(ps + length - 1) % n]
+            p = tour[(ps - 1) % n]
+            nx = tour[(ps + length) % n]
+            rem = costs[p, s1] + costs[sl, nx] - costs[p, nx]
+            if rem <= eps:
+                continue
+            # insertion points (u, u1) with a cheap arc u -> s1 ...
+            for t in range(k):
+                u = nbr_in[s1, t]
+                if costs[u, s1] >= rem:
+                    break
+                if (pos[u] - ps) % n < length or u == p:
+                    continue
+                u1 = tour[(pos[u] + 1) % n]
+                d = costs[u, s1] + costs[sl, u1] - costs[u, u1] - rem
+                if d < -eps:
+                    _apply_or(costs, tour, pos, buf, p, sl, u, nx, s1, u1, sym, F, G, queue, inq, qs)
+                    return True
+            # ... or with a cheap arc sl -> u1
+            for t in range(k):
+                u1 = nbr_out[sl, t]
+                if costs[sl, u1] >= rem:
+                    break
+                if (pos[u1] - ps) % n < length or u1 == nx:
+                    continue
+                u = tour[(pos[u1] - 1) % n]
+                d = costs[u, s1] + costs[sl, u1] - costs[u, u1] - rem
+                if d < -eps:
+                    _apply_or(costs, tour, pos, buf, p, sl, u, nx, s1, u1, sym, F, G, queue, inq, qs)
+                    return True
+    return False
+
+
+@njit(cache=True)
+def _apply_or(costs, tour, pos, buf, p, sl, u, nx, s1, u1, sym, F, G, queue, inq, qs):
+    # segment s1..sl between p and nx goes between u and u1: chunks S, nx..u swap
+    exchange(tour, pos, buf, p, sl, u)
+    if not sym:
+        fill_prefix(costs, tour, F, G)
+    _push(queue, inq, qs, p)
+    _push(queue, inq, qs, nx)
+    _push(queue, inq, qs, s1)
+    _push(queue, inq, qs, sl)
+    _push(queue, inq, qs, u)
+    _push(queue, inq, qs, u1)
+
+
+@njit(cache=True)
+def _or3_at(costs, tour, pos, nbr_out, nbr_in, a, sym, F, G, eps, buf, queue, inq, qs):
+    """First improving segment-exchange (or-3opt) move with new arc ``a -> y1``; applies it."""
+    n = tour.shape[0]
+    if n < 5:
+        return False
+    k = nbr_out.shape[1]
+    x = a
+    px = pos[x]
+    x1 = tour[(px + 1) % n]
+    cxx1 = costs[x, x1]
+    for t in range(k):
+        y1 = nbr_out[x, t]
+        g1 = cxx1 - costs[x, y1]
+        if g1 <= eps:
+            break
+        if y1 == x1:
+            continue
+        ry1 = (pos[y1] - px) % n
+        y = tour[(pos[y1] - 1) % n]
+        g2base = g1 + costs[y, y1]
+        for s in range(k):
+            z = nbr_in[x1, s]
+            g2 = g2base - costs[z, x1]
+            if g2 <= eps:
+                break
+            rz = (pos[z] - px) % n
+            if rz < ry1:
+                continue
+            z1 = tour[(pos[z] + 1) % n]
+            gain = g2 + costs[z, z1] - costs[y, z1]
+            if gain > eps:
+                exchange(tour, pos, buf, x, y, z)
+                if not sym:
+                    fill_prefix(costs, tour, F, G)
+                _push(queue, inq, qs, x)
+                _push(queue, inq, qs, x1)
+                _push(queue, inq, qs, y)
+                _push(queue, inq, qs, y1)
+                _push(queue, inq, qs, z)
+                _push(queue, inq, qs, z1)
+                return True
+    return False
+
+
+@njit(cache=True)
+def local_search(
+    costs: np.ndarray,
+    tour: np.ndarray,
+    pos: np.ndarray,
+    nbr_out: np.ndarray,
+    nbr_in: np.ndarray,
+    moves: int,
+    max_seg: int,
+    sym: bool,
+    eps: float,
+    queue: np.ndarray,
+    inq: np.ndarray,
+    qs: np.ndarray,
+    F: np.ndarray,
+    G: np.ndarray,
+    buf: np.ndarray,
+    max_moves: int,
+) -> int:
+    """Improve ``tour`` in place until the work queue empties or ``max_moves`` moves.
+
+    Parameters
+    ----------
+    moves
+        Bit set of :data:`TWO_OPT`, :data:`OR_OPT`, :data:`OR_3OPT`
+        (:data:`TWO_OPT_BEST`: best instead of first improving 2-opt move per node).
+    max_seg
+        Longest segment or-opt moves.
+    sym
+        Costs are symmetric: 2-opt needs no re-costing (``F``/``G`` unused).
+    queue, inq, qs
+        Work queue (nodes), membership flags and ``[head, count]``; kept across
+        calls so a run can be resumed after a clock check.
+    F, G
+        Prefix sums (length n + 1) of the current tour, valid on entry when not ``sym``.
+
+    Returns
+    -------
+    int
+        Improving moves applied (each strictly lowers the cost by more than ``eps``).
+    """
+    done = 0
+    # the prefix sums serve the asymmetric 2-opt only: or-moves skip their O(n) refresh without it
+    no_prefix = sym or (moves & TWO_OPT) == 0
+    while qs[1] > 0 and done < max_moves:
+        a = _pop(queue, inq, qs)
+        improved = True
+        while improved and done < max_moves:
+            improved = False
+            if moves & TWO_OPT:
+                improved = _two_opt_at(costs, tour, pos, nbr_out, a, sym, F, G, eps, queue, inq, qs,
+                                       (moves & TWO_OPT_BEST) != 0)
+            if not improved and (moves & OR_OPT):
+                improved = _or_opt_at(costs, tour, pos, nbr_out, nbr_in, a, max_seg, no_prefix, F, G, eps, buf,
+                                      queue, inq, qs)
+            if not improved and (moves & OR_3OPT):
+                improved = _or3_at(costs, tour, pos, nbr_out, nbr_in, a, no_prefix, F, G, eps, buf, queue, inq,
+                                   qs)
+            if improved:
+                done += 1
+    return done
+
+
+class LocalSearch:
+    """Python-side driver: owns the work arrays, runs the kernel in chunks against a clock.
+
+    Parameters
+    ----------
+    costs
+        Cost matrix (float64, C-contiguous).
+    k
+        Neighbour-list length.
+    moves
+        Bit set of move types.
+    max_segment
+        Longest or-opt segment.
+    """
+
+    def __init__(self, costs: np.ndarray, k: int, moves: int, max_segment: int = 3,
+                 neighbours: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        self.costs = np.ascontiguousarray(costs, dtype=np.float64)
+        n = self.costs.shape[0]
+        self.n = n
+        self.sym = bool(np.array_equal(self.costs, self.costs.T))
+        self.nbr_out, self.nbr_in = neighbours if neighbours is not None else neighbour_lists(self.costs, k)
+        self.moves = int(moves)
+        self.max_segment = int(max_segment)
+        self.eps = move_eps(self.costs)
+        self.queue = np.zeros(n, dtype=np.int64)
+        self.inq = np.zeros(n, dtype=np.bool_)
+        self.qs = np.zeros(2, dtype=np.int64)
+        self.F = np.zeros(n + 1)
+        self.G = np.zeros(n + 1)
+        self.buf = np.zeros(n, dtype=np.int64)
+        self.pos = np.zeros(n, dtype=np.int64)
+
+    def run(self, tour: np.ndarray, *, deadline: float = float("inf"), max_moves: int | None = None,
+            chunk: int = 2000) -> tuple[np.ndarray, int, bool]:
+        """Improve a copy of ``tour`` to a local optimum (or until the deadline / move cap).
+
+        Returns
+        -------
+        (tour, moves, stopped_early)
+            ``stopped_early`` is True when the deadline or ``max_moves`` ended the run
+            before a local optimum was reached.
+        """
+        t = np.array(tour, dtype=np.int64, copy=True)
+        fill_pos(t, self.pos)
+        if not self.sym:
+            fill_prefix(self.costs, t, self.F, self.G)
+        queue_all(t, self.queue, self.inq, self.qs)
+        total = 0
+        since_sweep = 0
+        cap = np.iinfo(np.int64).max if max_moves is None else int(max_moves)
+        while True:
+            while self.qs[1] > 0:
+                if total >= cap or time.perf_counter() >= deadline:
+                    return t, total, True
+                step = min(chunk, cap - total)
+                done = local_search(self.costs, t, self.pos, self.nbr_out, self.nbr_in, self.moves,
+                                    self.max_segment, self.sym, self.eps, self.queue, self.inq, self.qs,
+                                    self.F, self.G, self.buf, step)
+                total += done
+                since_sweep += done
+            if since_sweep == 0:
+                return t, total, False
+            # don't-look bits are a heuristic (a move's gain also depends on arcs away from
+            # the node that owns it): one more sweep over every node makes the result a true
+            # local optimum of the neighbour-list neighbourhood
+            since_sweep = 0
+            queue_all(t, self.queue, self.inq, self.qs)
+
+
+def warmup() -> None:
+    """Compile every kernel on tiny symmetric and asymmetric instances (writable and read-only)."""
+    rng = np.random.default_rng(0)
+    for sym, writeable in ((True, True), (False, True), (True, False), (False, False)):
+        c = rng.random((8, 8))
+        if sym:
+            c = c + c.T
+        np.fill_diagonal(c, 0.0)
+        # Instance.costs is read-only, which numba compiles as a type of its own
+        c.flags.writeable = writeable
+        ls = LocalSearch(c, 5, TWO_OPT | OR_OPT | OR_3OPT)
+        ls.run(np.arange(8))
+        t = np.arange(8)
+        p = np.zeros(8, dtype=np.int64)
+        fill_pos(t, p)
+        two_opt_delta(c, t, p, 0, 4)
+        tour_cost(c, t)
+    s = np.array([np.uint64(1)], dtype=np.uint64)
+    rand_int(s, 3)
+    rand_float(s)
+
+
+def improve(instance: Instance, *, start_tour: np.ndarray, phases: list[int], neighbours: int,
+            max_segment: int, budget: Budget) -> SolverOutput:
+    """Shared driver of the local-search solvers: run ``phases`` (move bit sets) in turn.
+
+    Each phase runs to its local optimum; the budget's deadline and ``max_iterations``
+    (counted in improving moves over all phases) are checked between kernel chunks.
+    The tour only ever improves, so the result is never worse than ``start_tour``.
+    """
+    from covtsp.solver import SolverOutput, Status, StopReason
+
+    costs = np.ascontiguousarray(instance.costs)
+    nb = neighbour_lists(costs, neighbours)
+    tour = np.asarray(start_tour, dtype=np.int64)
+    history = [(budget.elapsed(), float(tour_cost(costs, tour)))]
+    deadline = budget.deadline()
+    cap = budget.max_iterations
+    total = 0
+    stop = StopReason.COMPLETED
+    for moves in phases:
+        ls = LocalSearch(costs, neighbours, moves, max_segment, neighbours=nb)
+        left = None if cap is None else cap - total
+        tour, done, early = ls.run(tour, deadline=deadline, max_moves=left)
+        total += done
+        if early:
+            stop = StopReason.TIME_LIMIT if time.perf_counter() >= deadline else StopReason.ITERATION_LIMIT
+            break
+    history.append((budget.elapsed(), float(tour_cost(costs, tour))))
+    return SolverOutput(tour=tour, status=Status.FEASIBLE, stop_reason=stop, iterations=total,
+                        history=history, message=f"{total} improving moves")

@@ -1,0 +1,227 @@
+"""The paper's solver: a memetic genetic algorithm for the (A)TSP.
+
+Population of tours built by randomised nearest neighbour + local search;
+each generation pairs the members along a random permutation and lets every pair
+(A, B) produce offspring by edge assembly crossover for directed tours (EAX,
+see :mod:`covtsp.solvers._ga_kernels`); the best offspring gets a local search
+(or-opt + or-3opt, and 2-opt on symmetric costs) and replaces A when it is
+cheaper (selection by local replacement; the best member is only ever replaced
+by a cheaper tour, i.e. elitism). When a whole generation improves nothing the
+population has converged: every member but the best is mutated by a random
+double bridge (a reversal-free 4-opt kick) followed by local search, which
+restores diversity around good tours.
+
+Everything random runs in the compiled kernels on a generator seeded from the
+``rng`` the harness passes in, and only the generation count decides when a run
+with ``max_iterations`` alone stops, so the same seed and ``max_iterations``
+give the identical tour.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from covtsp.instance import Instance
+from covtsp.solver import Budget, Capabilities, SolverOutput, Status, StopReason
+
+
+class GeneticAlgorithm:
+    """Memetic GA with directed EAX crossover, double-bridge mutation and local search."""
+
+    name: ClassVar[str] = "ga"
+    uses_initial_tour: ClassVar[bool] = True
+    capabilities: ClassVar[Capabilities] = Capabilities(
+        seeded=True,
+        honours_time_limit=True,
+        uses_iterations=True,
+        needs_budget=True,
+        summary="memetic GA: directed EAX crossover + or-opt/or-3opt local search (the paper's solver)",
+    )
+
+    @dataclass(frozen=True)
+    class Params:
+        #: population size (0: automatic, from n)
+        population: int = 0
+        #: offspring evaluated per pair (E-sets tried)
+        children: int = 30
+        #: neighbour-list length for local search and subtour merging
+        neighbours: int = 10
+        #: local search on the initial tours and on every pair's best offspring
+        local_search: bool = True
+        #: randomised nearest neighbour picks among this many cheapest unvisited successors
+        greed: int = 3
+        #: stop after this many generations without a better best tour (0: never)
+        stall_generations: int = 0
+        #: mutate the population after a generation that replaced nobody
+        mutation: bool = True
+        #: rebuild every member but the best after this many generations without a better
+        #: best tour (0: never)
+        restart_generations: int = 100
+        #: the rebuilt population keeps the best member
+        restart_keeps_best: bool = False
+
+        def __post_init__(self) -> None:
+            if self.population != 0 and self.population < 2:
+                raise ValueError(f"population must be 0 (automatic) or >= 2, got {self.population}")
+            for key in ("children", "neighbours", "greed"):
+                if getattr(self, key) < 1:
+                    raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
+            for key in ("stall_generations", "restart_generations"):
+                if getattr(self, key) < 0:
+                    raise ValueError(f"{key} must be >= 0, got {getattr(self, key)}")
+
+    def warmup(self) -> None:
+        from covtsp.solvers import _local_search
+
+        _local_search.warmup()
+        rng = np.random.default_rng(0)
+        for sym in (True, False):
+            c = rng.random((12, 12))
+            if sym:
+                c = c + c.T
+            np.fill_diagonal(c, 0.0)
+            inst = Instance("warmup", c)
+            self.solve(inst, params=self.Params(population=4), budget=Budget(max_iterations=2), rng=rng)
+
+    def solve(
+        self,
+        instance: Instance,
+        *,
+        params: Params,
+        budget: Budget,
+        rng: np.random.Generator,
+        initial_tour: np.ndarray | None = None,
+    ) -> SolverOutput:
+        import time
+
+        from covtsp.solvers import _ga_kernels as gk
+        from covtsp.solvers import _local_search as ls
+
+        costs = np.ascontiguousarray(instance.costs)
+        n = instance.n
+        if n <= 3:  # one tour (n = 2) or two (n = 3): compare them
+            tours = [np.arange(n)] if n == 2 else [np.array([0, 1, 2]), np.array([0, 2, 1])]
+            best = min(tours, key=lambda t: ls.tour_cost(costs, t))
+            return SolverOutput(tour=best, iterations=0, history=[(budget.elapsed(), ls.tour_cost(costs, best))],
+                                message="n <= 3: enumerated")
+        sym = instance.is_symmetric
+        nbr_out, nbr_in = ls.neighbour_lists(costs, params.neighbours)
+        eps = ls.move_eps(costs)
+        moves = ls.OR_OPT | ls.OR_3OPT | (ls.TWO_OPT if sym else 0)
+        init_moves = ls.OR_OPT | ls.OR_3OPT | ls.TWO_OPT
+        max_seg = 3
+        P = params.population or _auto_population(n)
+        state = np.array([rng.integers(1, 2**63 - 1)], dtype=np.uint64)
+
+        ws_int = np.zeros((11, n + 1), dtype=np.int64)
+        ws_bool = np.zeros((2, n), dtype=np.bool_)
+        ls_int = np.zeros((6, 2 * n + 2), dtype=np.int64)
+        ls_float = np.zeros((2, n + 1))
+        child = np.zeros(n, dtype=np.int64)
+        tour = np.zeros(n, dtype=np.int64)
+        visited = np.zeros(n, dtype=np.bool_)
+        deadline = budget.deadline()
+
+        # initial population: the given tour (if any) and randomised nearest-neighbour tours,
+        # each taken to a local optimum; the clock may cut the population short (>= 2 members)
+        pop = np.zeros((P, n), dtype=np.int64)
+        pop_cost = np.zeros(P)
+        made = 0
+        history: list[tuple[float, float]] = []
+
+        def fresh(i: int, given: np.ndarray | None = None) -> None:
+            if given is not None:
+                tour[:] = given
+            else:
+                gk.random_nn_tour(costs, nbr_out, state, params.greed, tour, visited)
+            gk.tour_to_succ(tour, pop[i])
+            if params.local_search:
+                pop_cost[i] = gk.improve_succ(costs, pop[i], pop[i], nbr_out, nbr_in, init_moves, max_seg, sym,
+                                              eps, ls_int, ls_float, ws_bool[1], True)
+            else:
+                pop_cost[i] = gk.succ_cost(costs, pop[i])
+
+        for i in range(P):
+            if made >= 2 and time.perf_counter() >= deadline:
+                break
+            fresh(i, initial_tour if i == 0 else None)
+            made += 1
+        pop, pop_cost = pop[:made], pop_cost[:made]
+        best_i = int(np.argmin(pop_cost))
+        best_cost = float(pop_cost[best_i])
+        best_succ = pop[best_i].copy()
+        history.append((budget.elapsed(), best_cost))
+
+        timed = budget.time_limit is not None
+        # pairs per kernel call: a generation on a large instance can take a second (1000-node
+        # random ATSP: ~0.5 s), so the clock is checked between slices of ~20 000 / n pairs
+        chunk = max(1, min(len(pop), 20_000 // n)) if timed else len(pop)
+        gen = 0
+        last_gain = 0
+        mutations = 0
+        restarts = 0
+        last_restart = 0
+        stop = StopReason.COMPLETED
+        while True:
+            if budget.iterations_up(gen):
+                stop = StopReason.ITERATION_LIMIT
+                break
+            if budget.time_up():
+                stop = StopReason.TIME_LIMIT
+                break
+            if params.stall_generations and gen - last_gain >= params.stall_generations:
+                stop = StopReason.NO_IMPROVEMENT
+                break
+            r = gk.pairing(state, len(pop))
+            replaced = 0
+            cut = False
+            for first in range(0, len(pop), chunk):
+                if timed and first > 0 and time.perf_counter() >= deadline:
+                    cut = True  # only a time limit may cut a generation short (determinism)
+                    break
+                replaced += gk.generation(costs, pop, pop_cost, r, first, min(first + chunk, len(pop)),
+                                          params.children, nbr_out, nbr_in, moves, max_seg, sym, eps,
+                                          params.local_search, state, ws_int, ws_bool, ls_int, ls_float, child)
+            gen += 1
+            i = int(np.argmin(pop_cost))
+            if pop_cost[i] < best_cost - eps:
+                best_cost = float(pop_cost[i])
+                best_succ = pop[i].copy()
+                last_gain = gen
+                history.append((budget.elapsed(), best_cost))
+            if cut:
+                stop = StopReason.TIME_LIMIT
+                break
+            if params.restart_generations and gen - max(last_gain, last_restart) >= params.restart_generations:
+                # converged for long: start an independent population (the best tour so far is
+                # kept aside, not in the population, so it cannot take over the new one again)
+                for j in range(len(pop)):
+                    if timed and time.perf_counter() >= deadline:
+                        break  # the members not rebuilt stay as they were
+                    if j != i or not params.restart_keeps_best:
+                        fresh(j)
+                restarts += 1
+                last_restart = gen
+            elif replaced == 0 and params.mutation:
+                gk.mutate_population(costs, pop, pop_cost, i, nbr_out, nbr_in, moves, max_seg, sym, eps, state,
+                                     ls_int, ls_float, ws_bool[1], child, tour)
+                mutations += 1
+
+        gk.succ_to_tour(best_succ, tour, instance.start)
+        return SolverOutput(
+            tour=tour.copy(),
+            status=Status.FEASIBLE,
+            stop_reason=stop,
+            iterations=gen,
+            history=history,
+            message=f"population {made}, {gen} generations, {mutations} mutation rounds, {restarts} restarts",
+        )
+
+
+def _auto_population(n: int) -> int:
+    # large enough for EAX to keep diversity, small enough for many generations in 10 s
+    # (measured: 30 members stall on ftv38 where 100 do not; initial tours are cheap)
+    return 100

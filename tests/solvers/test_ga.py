@@ -1,0 +1,135 @@
+"""The genetic algorithm: determinism, optimality on small instances, budget handling."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from covtsp.solvers import _ga_kernels as gk
+from covtsp.solvers import _local_search as ls
+from covtsp.solvers.held_karp import held_karp
+
+import covtsp
+from covtsp.generators import clustered_atsp, random_euclidean, random_uniform_atsp
+from covtsp.instance import Instance
+from covtsp.solver import StopReason
+from tests.shared_data import SHARED_TSPLIB
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _compiled():
+    covtsp.registry.get("ga").warmup()
+
+
+def test_same_seed_and_iterations_give_the_same_tour():
+    inst = random_uniform_atsp(60, seed=4)
+    a = covtsp.solve(inst, "ga", seed=123, max_iterations=15, bound=False)
+    b = covtsp.solve(inst, "ga", seed=123, max_iterations=15, bound=False)
+    c = covtsp.solve(inst, "ga", seed=124, max_iterations=15, bound=False, population=20)
+    assert a.tour == b.tour and a.cost == b.cost
+    assert a.stop_reason is StopReason.ITERATION_LIMIT and a.iterations == 15
+    assert c.ok  # another seed still gives a valid tour (it may or may not be the same)
+
+
+@pytest.mark.parametrize("make", [
+    lambda s: random_uniform_atsp(11, seed=s),
+    lambda s: clustered_atsp(12, seed=s),
+    lambda s: random_euclidean(12, seed=s),
+], ids=["uniform-atsp", "clustered-atsp", "euclidean"])
+@pytest.mark.parametrize("seed", [1, 2])
+def test_finds_the_held_karp_optimum_on_small_instances(make, seed):
+    inst = make(seed)
+    opt, _ = held_karp(inst.costs)
+    r = covtsp.solve(inst, "ga", seed=seed, max_iterations=20, population=20, bound=False)
+    assert r.cost == pytest.approx(opt)
+
+
+def test_finds_br17_optimum():
+    path = SHARED_TSPLIB / "br17.atsp"
+    if not path.is_file():
+        pytest.skip(f"br17.atsp not found in {SHARED_TSPLIB}")
+    inst = covtsp.read(path)
+    r = covtsp.solve(inst, "ga", seed=0, max_iterations=30, bound=True)
+    assert r.cost == 39.0
+
+
+def test_time_limit_is_respected_and_history_is_anytime():
+    inst = random_uniform_atsp(150, seed=9)
+    t0 = time.perf_counter()
+    r = covtsp.solve(inst, "ga", seed=1, time_limit=1.0, bound=False)
+    assert time.perf_counter() - t0 < 1.0 + 5.0  # generous sanity bound only
+    assert r.stop_reason is StopReason.TIME_LIMIT
+    costs = [c for _, c in r.history]
+    times = [t for t, _ in r.history]
+    assert costs == sorted(costs, reverse=True) and times == sorted(times)
+    assert costs[-1] == r.cost
+
+
+def test_stall_generations_stops_with_no_improvement():
+    inst = random_euclidean(20, seed=3)
+    r = covtsp.solve(inst, "ga", seed=2, stall_generations=5, max_iterations=10_000, bound=False)
+    assert r.stop_reason is StopReason.NO_IMPROVEMENT and r.iterations < 10_000
+
+
+def test_initial_tour_is_kept_when_it_is_best():
+    inst = random_uniform_atsp(10, seed=6)
+    _, opt_tour = held_karp(inst.costs)
+    r = covtsp.solve(inst, "ga", seed=0, max_iterations=1, population=2, initial_tour=opt_tour,
+                     local_search=False, bound=False)
+    assert r.cost == pytest.approx(held_karp(inst.costs)[0])
+
+
+def test_ab_cycles_are_the_arcs_where_parents_differ():
+    rng = np.random.default_rng(5)
+    n = 30
+    for _ in range(20):
+        sa = np.zeros(n, dtype=np.int64)
+        sb = np.zeros(n, dtype=np.int64)
+        gk.tour_to_succ(rng.permutation(n), sa)
+        gk.tour_to_succ(rng.permutation(n), sb)
+        nodes = np.zeros(n, dtype=np.int64)
+        ptr = np.zeros(n + 1, dtype=np.int64)
+        k = gk.ab_cycles(sa, sb, np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.bool_), nodes, ptr)
+        # the A arcs leaving the cycles' nodes are exactly the A arcs missing from B
+        in_cycles = [int(u) for u in nodes[: ptr[k]]]
+        assert len(in_cycles) == len(set(in_cycles))
+        a_only = {(u, int(sa[u])) for u in range(n)} - {(u, int(sb[u])) for u in range(n)}
+        assert {(u, int(sa[u])) for u in in_cycles} == a_only
+        # and each cycle alternates: u -> sA[u] <- pB[sA[u]] = next u
+        pb = np.empty(n, dtype=np.int64)
+        pb[sb] = np.arange(n)
+        for c in range(k):
+            cyc = [int(u) for u in nodes[ptr[c]:ptr[c + 1]]]
+            assert all(pb[sa[u]] == cyc[(i + 1) % len(cyc)] for i, u in enumerate(cyc))
+
+
+def test_eax_offspring_are_tours_built_from_parent_arcs_mostly():
+    inst = random_uniform_atsp(40, seed=8)
+    c = np.ascontiguousarray(inst.costs)
+    nb_out, nb_in = ls.neighbour_lists(c, 8)
+    rng = np.random.default_rng(1)
+    state = np.array([12345], dtype=np.uint64)
+    n = inst.n
+    for _ in range(10):
+        sa = np.zeros(n, dtype=np.int64)
+        sb = np.zeros(n, dtype=np.int64)
+        gk.tour_to_succ(rng.permutation(n), sa)
+        gk.tour_to_succ(rng.permutation(n), sb)
+        child = np.zeros(n, dtype=np.int64)
+        cost_a = gk.succ_cost(c, sa)
+        cc = gk.eax_crossover(c, sa, cost_a, sb, 10, nb_out, nb_in, state, child,
+                              np.zeros((11, n + 1), dtype=np.int64), np.zeros((2, n), dtype=np.bool_))
+        if not np.isfinite(cc):
+            continue
+        tour = np.zeros(n, dtype=np.int64)
+        gk.succ_to_tour(child, tour, 0)
+        assert sorted(tour) == list(range(n))  # one Hamiltonian cycle: subtours were merged
+        assert cc == pytest.approx(gk.succ_cost(c, child))  # the incremental cost is exact
+
+
+def test_tiny_instances():
+    for c in ([[0, 1], [2, 0]], [[0, 1, 5], [5, 0, 1], [1, 5, 0]]):
+        inst = Instance("tiny", np.array(c, dtype=float))
+        r = covtsp.solve(inst, "ga", seed=0, max_iterations=3, bound=False)
+        assert r.cost == pytest.approx(held_karp(inst.costs)[0])
