@@ -28,7 +28,9 @@ from tests.solvers.conftest import (
     recompute_cost,
 )
 
-SOLVERS = registry.names()
+# Built-ins and entry-point plug-ins; solvers added with registry.register() are test
+# doubles of other modules (e.g. tests/compare's deliberately crashing ones).
+SOLVERS = [info.name for info in registry.describe() if info.origin != "registered"]
 
 
 def budget_for(solver: object) -> dict[str, float | int]:
