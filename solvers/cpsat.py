@@ -25,7 +25,7 @@ from typing import ClassVar
 import numpy as np
 
 from covtsp.instance import Instance
-from covtsp.solver import Budget, Capabilities, SolverOutput, Status, StopReason
+from covtsp.solver import Budget, Capabilities, SolverOutput, Status, StopReason, refuse_oversize
 from covtsp.solvers._scaling import DEFAULT_MAX_VALUE, scale_costs
 
 #: recommended largest n: the model has n(n-1) literals; proofs beyond ~100 nodes
@@ -90,10 +90,7 @@ class CPSat:
 
         n = instance.n
         if n > MAX_N and not params.force:
-            return SolverOutput(
-                tour=None, status=Status.ERROR, stop_reason=StopReason.ERROR,
-                message=f"cpsat is limited to n <= {MAX_N}; this instance has n = {n}; pass force=true to try anyway",
-            )
+            return refuse_oversize(self.name, n, MAX_N)
         scaled = scale_costs(instance.costs, max_value=params.max_value)
         w = scaled.ints
         model = cp_model.CpModel()

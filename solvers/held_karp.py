@@ -8,7 +8,7 @@ from typing import ClassVar
 import numpy as np
 
 from covtsp.instance import Instance
-from covtsp.solver import Budget, Capabilities, SolverOutput, Status, StopReason
+from covtsp.solver import Budget, Capabilities, SolverOutput, Status, refuse_oversize
 
 MAX_N = 13
 
@@ -91,13 +91,7 @@ class HeldKarp:
     ) -> SolverOutput:
         n = instance.n
         if n > MAX_N and not params.force:
-            return SolverOutput(
-                tour=None,
-                status=Status.ERROR,
-                stop_reason=StopReason.ERROR,
-                message=f"held-karp is limited to n <= {MAX_N} (memory and time grow as 2^n); "
-                f"this instance has n = {n}; pass force=true to try anyway",
-            )
+            return refuse_oversize(self.name, n, MAX_N, "memory and time grow as 2^n")
         if n == 2:
             tour = np.array([instance.start, 1 - instance.start])
             cost = float(instance.costs[0, 1] + instance.costs[1, 0])

@@ -36,7 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from covtsp.instance import Instance
-from covtsp.solver import Budget, Capabilities, SolverOutput, Status, StopReason
+from covtsp.solver import Budget, Capabilities, SolverOutput, Status, StopReason, refuse_oversize
 
 #: largest n accepted without ``force=true`` (ftv170, n = 171, is the largest target;
 #: beyond ~200 nodes the model has > 40 000 binaries and rounds take minutes)
@@ -445,11 +445,7 @@ class MILP:
         n = instance.n
         costs = instance.costs
         if n > MAX_N and not params.force:
-            return SolverOutput(
-                tour=None, status=Status.ERROR, stop_reason=StopReason.ERROR,
-                message=f"milp is limited to n <= {MAX_N} (the model has n(n-1) binaries and rounds "
-                f"grow fast); this instance has n = {n}; pass force=true to try anyway",
-            )
+            return refuse_oversize(self.name, n, MAX_N, "the model has n(n-1) binaries and rounds grow fast")
         if n == 2:
             cost = float(costs[0, 1] + costs[1, 0])
             return SolverOutput(tour=np.array([0, 1]), status=Status.OPTIMAL, lower_bound=cost, iterations=0,

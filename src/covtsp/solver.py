@@ -145,6 +145,21 @@ class SolverOutput:
     message: str = ""
 
 
+def refuse_oversize(solver: str, n: int, max_n: int, why: str = "") -> SolverOutput:
+    """The error output of an exact solver asked for ``n`` beyond its declared size.
+
+    Exact solvers take a ``force`` parameter to try anyway; the message says so.
+    """
+    reason = f" ({why})" if why else ""
+    return SolverOutput(
+        tour=None,
+        status=Status.ERROR,
+        stop_reason=StopReason.ERROR,
+        message=f"{solver} is limited to n <= {max_n}{reason}; this instance has n = {n}; "
+        "pass force=true to try anyway",
+    )
+
+
 @dataclass(frozen=True)
 class NoParams:
     """Parameters of a solver that has none."""
