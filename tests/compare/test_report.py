@@ -100,3 +100,17 @@ def test_performance_ratios_and_plots(store_path, tmp_path):
         with open(p, "rb") as fh:
             head = fh.read(8)
         assert head.startswith(b"\x89PNG") if p.endswith(".png") else head.startswith(b"%PDF")
+
+
+def test_plots_survive_a_mean_that_rounds_outside_min_max(tmp_path):
+    """Three equal float costs whose floating-point mean is one ulp above them."""
+    x = 0.6700000000000002
+    path = tmp_path / "f.sqlite"
+    with Store(path) as s:
+        for seed in (1, 2, 3):
+            s.put(rec("f", "ga", seed, x))
+    rep = report(path, plots=tmp_path / "plots")
+    row = rep.summary[0]
+    assert sum([x, x, x]) / 3 > x  # the rounding this test is about
+    assert row.cost_min <= row.cost_avg <= row.cost_max
+    assert any(p.endswith("total_cost.png") for p in rep.plots)
