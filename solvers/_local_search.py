@@ -299,8 +299,11 @@ def _two_opt_at(costs, tour, pos, nbr_out, a, sym, F, G, eps, queue, inq, qs, be
         cxx1 = costs[x, x1]
         for t in range(k):
             b = nbr_out[a, t]
-            g1 = cxx1 - costs[a, b]
-            if g1 <= eps:
+            # Neighbour lists are sorted, so on symmetric costs no later candidate can
+            # start an improving move once the new arc costs more than the removed one
+            # (the classic gain criterion). On asymmetric costs the reversed path's
+            # change can pay for two dearer arcs, so every candidate is evaluated.
+            if sym and cxx1 - costs[a, b] <= eps:
                 break
             if case == 0:
                 y = b

@@ -212,3 +212,28 @@ def test_neighbour_lists_are_sorted_and_exclude_self():
         col = np.where(np.arange(15) == i, np.inf, c[:, i])
         assert list(out[i]) == list(np.argsort(row, kind="stable")[:4])
         assert list(inn[i]) == list(np.argsort(col, kind="stable")[:4])
+
+
+def improving_reversal(costs: np.ndarray, tour) -> float:
+    """The best cost change of any single segment reversal (brute force, <= 0)."""
+    t = list(tour)
+    base = plain_cost(costs, t)
+    best = 0.0
+    for i in range(1, len(t) - 1):
+        for j in range(i + 1, len(t)):
+            u = t[:i] + t[i:j + 1][::-1] + t[j + 1:]
+            best = min(best, plain_cost(costs, u) - base)
+    return best
+
+
+@settings(max_examples=80, deadline=None)
+@given(instances_and_tours(min_n=4, max_n=9))
+def test_two_opt_with_full_neighbour_lists_ends_in_a_true_2opt_optimum(case):
+    """With every node a candidate, no segment reversal may improve the result.
+
+    On asymmetric costs a reversal can pay for two dearer new arcs through the reversed
+    path, so the symmetric gain criterion must not prune candidates there.
+    """
+    inst, tour = case
+    res = covtsp.solve(inst, "two-opt", initial_tour=tour, neighbours=inst.n)
+    assert improving_reversal(inst.costs, res.tour) >= -1e-9 * max(1.0, abs(res.cost))
