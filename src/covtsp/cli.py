@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import covtsp
 from covtsp.jsonout import json_safe
-from covtsp.errors import CovtspInputError, RegistryError
+from covtsp.errors import CovtspError, CovtspInputError, RegistryError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -229,6 +229,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RegistryError as exc:
         print(f"covtsp: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except CovtspError as exc:  # a run that could not finish (e.g. an interrupted experiment)
+        print(f"covtsp: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print("covtsp: interrupted", file=sys.stderr)
         return 130

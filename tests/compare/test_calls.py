@@ -7,7 +7,7 @@ import sqlite3
 
 import pytest
 
-from covtsp.compare.calls import CallTask, execute_call, resolve, result_of, run_calls
+from covtsp.compare.calls import CallTask, IncompleteRun, execute_call, resolve, result_of, run_calls
 from covtsp.compare.store import Store
 
 
@@ -80,3 +80,12 @@ def test_call_tasks_on_dask_match_the_local_pool(tmp_path):
     assert "LocalCluster" in remote.executor
     assert remote.results == local.results and len(remote.results) == 2
     assert set(remote.errors) == set(local.errors) == {tasks[2].key}
+
+
+def test_require_complete_names_the_failed_tasks(tmp_path):
+    tasks = _tasks("req")
+    res = run_calls(tasks, db=tmp_path / "r.sqlite", jobs=1)
+    with pytest.raises(IncompleteRun, match=r"demo: 2/4 runs finished .*import-error.*resume"):
+        res.require_complete(tasks, "demo")
+    done = run_calls(tasks[:2], db=tmp_path / "r.sqlite", jobs=1)
+    done.require_complete(tasks[:2], "demo")  # complete: no error

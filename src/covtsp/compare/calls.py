@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from covtsp.compare.store import RunKey, RunRecord, Store, budget_text, canonical_json
+from covtsp.errors import CovtspError
 
 CALL_PREFIX = "call:"
 OK = "ok"
@@ -197,6 +198,19 @@ class CallResult:
         if task.key in self.results:
             return self.results[task.key]
         raise KeyError(f"{task.label()}: {self.errors.get(task.key, 'not run')}")
+
+
+    def require_complete(self, tasks: Sequence[CallTask], what: str) -> None:
+        """Raise :class:`IncompleteRun` naming the failed tasks unless every task finished."""
+        if self.complete:
+            return
+        errs = "; ".join(f"{t.label()}: {self.errors[t.key][:300]}" for t in tasks if t.key in self.errors)
+        raise IncompleteRun(f"{what}: {len(self.results)}/{len(tasks)} runs finished "
+                            f"({errs or 'interrupted'}); run the same command again to resume")
+
+
+class IncompleteRun(CovtspError):
+    """An experiment stopped before every run finished (the CLI exits 1; resumable)."""
 
 
 class _Terminated(Exception):

@@ -56,10 +56,7 @@ def _run_calls(tasks, args):  # type: ignore[no-untyped-def]
     args.out.mkdir(parents=True, exist_ok=True)
     res = run_calls(tasks, db=db, jobs=args.jobs, scheduler=args.scheduler, warm=("ga",),
                     progress=not args.quiet and sys.stdout.isatty())
-    if not res.complete:
-        errs = "; ".join(f"{t.label()}: {res.errors[t.key][:300]}" for t in tasks if t.key in res.errors)
-        raise RuntimeError(f"{len(res.results)}/{len(tasks)} runs finished ({errs or 'interrupted'}); "
-                           "run the same command again to resume")
+    res.require_complete(tasks, "repro")
     return res, db
 
 

@@ -119,6 +119,7 @@ def run(
 ) -> dict[str, Any]:
     """Run (or resume) Fig. 6, write ``fig6.csv``, the tables and the figure; return the summary."""
     from covtsp.compare import compare
+    from covtsp.compare.calls import IncompleteRun
 
     algos = list(algorithms) if algorithms is not None else available_algorithms()
     out.mkdir(parents=True, exist_ok=True)
@@ -141,7 +142,7 @@ def run(
                 progress=progress,
             )
             if not result.complete:
-                raise RuntimeError(f"Fig. 6 sweep for n={size} stopped early; run the same command again to resume")
+                raise IncompleteRun(f"Fig. 6 sweep for n={size} stopped early; run the same command again to resume")
             for rec in result.runs:
                 algo = next(a for a in members if a.matches(rec.solver, rec.params))
                 rows.append({

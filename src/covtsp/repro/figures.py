@@ -80,10 +80,7 @@ def run(config: FiguresConfig, out: Path, *, db: Path, jobs: int | None = None, 
     out.mkdir(parents=True, exist_ok=True)
     tasks = tasks_for(config)
     res = run_calls(tasks, db=db, jobs=jobs, scheduler=scheduler, warm=("ga",), progress=progress)
-    if not res.complete:
-        errs = "; ".join(f"{t.label()}: {res.errors[t.key][:200]}" for t in tasks if t.key in res.errors)
-        raise RuntimeError(f"figures: {len(res.results)}/{len(tasks)} runs finished ({errs or 'interrupted'}); "
-                           "run the same command again to resume")
+    res.require_complete(tasks, "figures")
     return write_outputs(config, res.results, out, ran=res.ran, skipped=res.skipped)
 
 
