@@ -170,3 +170,28 @@ def test_quick_and_smoke_never_default_to_the_committed_results(tmp_path):
     assert out_for(quick=True) == commands.DEFAULT_OUT / "quick"
     assert out_for(smoke=True) == commands.DEFAULT_OUT / "smoke"
     assert out_for(quick=True, out=tmp_path) == tmp_path
+
+
+def test_committed_full_tables_keep_the_invariants_and_the_headline():
+    """paper_repro/results/tables.csv (the committed full run): shape, ordering, and
+    covTSP's average Eq. (11) ratio below backtracking's in all six states."""
+    import csv
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "paper_repro" / "results" / "tables.csv"
+    if not path.is_file():
+        pytest.skip(f"{path} is not in this checkout")
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {int(r["state"]) for r in rows} == set(range(1, 7))
+    assert len(rows) == 6 * (2 * 3 + 1)
+    for state in range(1, 7):
+        for method in ("covtsp", "covtsp-fixed"):
+            by = {r["stat"]: r for r in rows if int(r["state"]) == state and r["method"] == method}
+            assert set(by) == {"min", "avg", "max"}
+            for m in ("reduction", "ratio", "reduction_at_bt_end", "ratio_at_bt_end"):
+                assert float(by["min"][m]) <= float(by["avg"][m]) <= float(by["max"][m])
+        avg = next(r for r in rows if int(r["state"]) == state and r["method"] == "covtsp" and r["stat"] == "avg")
+        bt = next(r for r in rows if int(r["state"]) == state and r["method"] == "backtracking")
+        assert bt["stat"] == "value"
+        assert float(avg["ratio"]) < float(bt["ratio"])

@@ -197,7 +197,7 @@ def summarise(records: Sequence[RunRecord]) -> list[SummaryRow]:
         times = [r.runtime for r in rs if r.ok and r.runtime is not None] or [r.runtime for r in rs if r.runtime is not None]
         rows.append(SummaryRow(
             run_name=run, instance=instance, n=rs[0].n, solver=label, runs=len(rs), ok=len(costs),
-            cost_min=min(costs) if costs else None, cost_avg=_mean_within(costs),
+            cost_min=min(costs) if costs else None, cost_avg=bounded_mean(costs),
             cost_max=max(costs) if costs else None, reference=ref, reference_kind=kind,
             gap_best=min(gaps) if gaps else None, gap_avg=statistics.fmean(gaps) if gaps else None,
             time_median=statistics.median(times) if times else None,
@@ -285,7 +285,7 @@ def _fmt_pct(x: float | None) -> str:
     return "-" if x is None else f"{100.0 * x:.2f}"
 
 
-def _mean_within(values: list[float]) -> float | None:
+def bounded_mean(values: list[float]) -> float | None:
     """Mean clamped to [min, max]: the float mean of equal values can land one ulp outside."""
     if not values:
         return None

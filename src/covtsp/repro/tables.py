@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from covtsp.compare.calls import CallTask
+from covtsp.compare.reporting import bounded_mean
 
 EXPERIMENT = "tables"
 TASK = "covtsp.repro.runs:revisit_task"
@@ -189,9 +190,9 @@ def table_rows(runs: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 out.append({"state": state, "method": method, "stat": "value", "runs": len(sel),
                             **{m: r[m] for m in metrics}, **paper_values(state, method, "value")})
                 continue
-            for stat, fn in (("min", min), ("avg", statistics.fmean), ("max", max)):
+            for stat, fn in (("min", min), ("avg", bounded_mean), ("max", max)):
                 out.append({"state": state, "method": method, "stat": stat, "runs": len(sel),
-                            **{m: fn(float(r[m]) for r in sel) for m in metrics},
+                            **{m: fn([float(r[m]) for r in sel]) for m in metrics},
                             **paper_values(state, method, stat)})
     return out
 
