@@ -256,18 +256,9 @@ def _pop(queue: np.ndarray, inq: np.ndarray, qs: np.ndarray) -> int:
 
 
 @njit(cache=True)
-def queue_all(tour: np.ndarray, queue: np.ndarray, inq: np.ndarray, qs: np.ndarray) -> None:
-    """Put every node on the work queue (in tour order, so runs are reproducible)."""
-    qs[0] = 0
-    qs[1] = 0
-    inq[:] = False
-    for k in range(tour.shape[0]):
-        _push(queue, inq, qs, tour[k])
-
-
-@njit(cache=True)
 def queue_nodes(nodes: np.ndarray, queue: np.ndarray, inq: np.ndarray, qs: np.ndarray) -> None:
-    """Empty the work queue and put ``nodes`` on it."""
+    """Empty the work queue and put ``nodes`` on it, in order (a whole tour queues
+    every node in tour order, which keeps runs reproducible)."""
     qs[0] = 0
     qs[1] = 0
     inq[:] = False
@@ -570,7 +561,7 @@ class LocalSearch:
         fill_pos(t, self.pos)
         if not self.sym:
             fill_prefix(self.costs, t, self.F, self.G)
-        queue_all(t, self.queue, self.inq, self.qs)
+        queue_nodes(t, self.queue, self.inq, self.qs)
         total = 0
         since_sweep = 0
         cap = np.iinfo(np.int64).max if max_moves is None else int(max_moves)
@@ -590,7 +581,7 @@ class LocalSearch:
             # the node that owns it): one more sweep over every node makes the result a true
             # local optimum of the neighbour-list neighbourhood
             since_sweep = 0
-            queue_all(t, self.queue, self.inq, self.qs)
+            queue_nodes(t, self.queue, self.inq, self.qs)
 
 
 def warmup() -> None:
