@@ -95,6 +95,18 @@ def _segment_candidates(
     return np.nonzero(px * px + py * py < r_max * r_max)
 
 
+def _pair_matrix(P: np.ndarray, I: np.ndarray, Jn: np.ndarray, n: int, full: bool) -> np.ndarray:
+    """Arrival covariances of the legs ``I -> Jn`` as an ``n x n`` cost matrix (trace of
+    the position block) or, with ``full``, the ``n x n x 3 x 3`` covariances."""
+    if full:
+        out = np.zeros((n, n, 3, 3))
+        out[I, Jn] = P
+        return out
+    C = np.zeros((n, n))
+    C[I, Jn] = P[:, 0, 0] + P[:, 1, 1]
+    return C
+
+
 def robot_covariance_costs_numpy(
     nodes: np.ndarray, means: np.ndarray, blocks: np.ndarray, mp: MotionParams, *, full: bool = False
 ) -> np.ndarray:
@@ -191,13 +203,7 @@ def robot_covariance_costs_numpy(
         m = tail == k
         if m.any():
             P[m] = np.einsum("pij,pjk,plk->pil", Fk[k][m], P[m], Fk[k][m]) + Qk[k][m]
-    if full:
-        out = np.zeros((n, n, 3, 3))
-        out[I, Jn] = P
-        return out
-    C = np.zeros((n, n))
-    C[I, Jn] = P[:, 0, 0] + P[:, 1, 1]
-    return C
+    return _pair_matrix(P, I, Jn, n, full)
 
 
 def robot_covariance_costs(
@@ -225,13 +231,7 @@ def robot_covariance_costs(
         mp.sigma_v, mp.sigma_omega, mp.dt, mp.speed * mp.dt, mp.observe_every,
         mp.r_max, mp.fov, mp.sigma_r**2, mp.sigma_b**2,
     )
-    if full:
-        out = np.zeros((n, n, 3, 3))
-        out[I, Jn] = P
-        return out
-    C = np.zeros((n, n))
-    C[I, Jn] = P[:, 0, 0] + P[:, 1, 1]
-    return C
+    return _pair_matrix(P, I, Jn, n, full)
 
 
 def warmup() -> None:

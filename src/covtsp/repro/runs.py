@@ -10,24 +10,15 @@ CSV files and never re-simulate.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
+from covtsp.jsonout import json_safe
+
 #: landmark covariances only change at an observation epoch (every few steps): the
 #: trace-sum series is stored losslessly as its change points
 _SERIES_FOR_FIGURES = ("step", "max_landmark_trace", "tracked_trace_sum", "robot_trace", "n_landmarks")
-
-
-def _finite(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    return x
 
 
 def change_points(steps: np.ndarray, values: np.ndarray) -> tuple[list[int], list[float]]:
@@ -106,7 +97,7 @@ def revisit_task(
     }
     if detail:
         out.update(_detail(exp, h, every))
-    return _finite(out)
+    return json_safe(out)
 
 
 def _detail(exp: Any, h: dict[str, np.ndarray], every: int) -> dict[str, Any]:
