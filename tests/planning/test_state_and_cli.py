@@ -87,7 +87,7 @@ def test_build_instance_is_asymmetric_and_every_solver_takes_it(tmp_path, capsys
             continue
         import covtsp
 
-        r = covtsp.solve(inst, name, time_limit=2.0, seed=1)
+        r = covtsp.solve(inst, name, time_limit=0.5, seed=1)
         assert r.ok, (name, r.message)
         tried += 1
     assert tried >= 2

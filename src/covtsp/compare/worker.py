@@ -76,20 +76,34 @@ class _Worker:
         self.out = out
         self.warmed: dict[str, str] = {}  # solver -> "" or the warm-up error
         self.harness_warm = False
+        self.bounds_warm = False
 
     def warm_harness(self) -> None:
-        """One tiny solve: imports what every run needs after the solver (scipy for the
-        assignment bound, the certification path), so a fresh worker's first run is
-        not charged for those imports."""
+        """One tiny solve: imports what every run needs after the solver (the certification
+        path), so a fresh worker's first run is not charged for those imports. Without a
+        bound: compare and the call sweeps compute every instance's bound (and assignment)
+        once in the parent and hand it to each run, so a worker loading the bound's numba
+        kernels (about 1 CPU s) would do it for nothing; a run that computes its own bound
+        does so outside the solver's clock."""
         if not self.harness_warm:
             import numpy as np
 
             import covtsp
             from covtsp.instance import Instance
 
-            # 4 nodes: the harness answers n <= 3 itself, without the bound's imports
-            covtsp.solve(Instance("warmup", np.ones((4, 4)) - np.eye(4)), "greedy")
+            # 4 nodes: the harness answers n <= 3 itself, without the solver and the certification
+            covtsp.solve(Instance("warmup", np.ones((4, 4)) - np.eye(4)), "greedy", bound="none")
             self.harness_warm = True
+
+    def warm_bounds(self) -> None:
+        """Load the lower bounds' kernels (numba, ~1 CPU s): done before the start signal of
+        the first run that computes its own bound (none was handed in), so that the load is
+        not charged to that run's deadline."""
+        if not self.bounds_warm:
+            from covtsp.bounds import warmup
+
+            warmup()
+            self.bounds_warm = True
 
     def warm(self, solver: str) -> str:
         self.warm_harness()
@@ -129,6 +143,8 @@ class _Worker:
                 bound = LowerBound(float(value), str(kind), seconds, cut)
             ap = None if solution is None else assignment_from_payload(solution, inst)
             self.warm(payload["solver"])
+            if cached is None and bound != "none":
+                self.warm_bounds()
             self.out.send(("started",))
             started = True
             res = covtsp.solve(
