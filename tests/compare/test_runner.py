@@ -101,7 +101,6 @@ def test_force_runs_beyond_max_size_and_is_stored_apart(tmp_path):
     _write_random_atsp(folder, "r14", 14, 5)  # held-karp declares max_size 13
     db = tmp_path / "r.sqlite"
     refused = compare(folder, ["held-karp"], db=db, jobs=1)
-    pass
     (run,) = refused.runs
     assert run.status == "error" and "13" in run.message and "force" in run.message
     forced = compare(folder, ["held-karp"], db=db, jobs=1, force=True)
