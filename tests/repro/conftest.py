@@ -28,8 +28,9 @@ def smoke_all(tmp_path_factory):
     ]
     # Not measured by coverage (its COVERAGE_* variables are left out): the run's ~30 SLAM
     # simulations are pure-Python numerics that the tracer slows by about half (71 -> 105 CPU s,
-    # `repro all --smoke --jobs 2` with and without `coverage run`), and every line they execute
-    # is executed in process by the slam/, planning/ and repro/ tests too, where it is measured.
+    # `repro all --smoke --jobs 2` with and without `coverage run`). What they run is measured in
+    # process by the slam/, planning/ and repro/ tests: the lines only this run reached (the
+    # experiments' call task, covtsp.repro.runs) by tests/repro/test_runs.py.
     env = {k: v for k, v in os.environ.items() if not k.startswith("COVERAGE_")}
     proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=900, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
