@@ -151,14 +151,11 @@ def arborescence(
             sel_t[cur] = od[s, bx] if merged[s] else s
             sel_w[cur] = best
             u = id_of[top[bx]]
-            if state[u] == 2:
-                for p in range(depth + 1):
-                    state[path[p]] = 2
+            step = _extend_path(state, path, depth, u)
+            if step == _PATH_DONE:
                 break
-            if state[u] == 0:
+            if step == _PATH_LONGER:
                 depth += 1
-                path[depth] = u
-                state[u] = 1
                 cur = u
                 continue
             # u is on the path: path[j..depth] is a cycle; contract it into a new supernode
@@ -174,6 +171,31 @@ def arborescence(
             state[z] = 1
             cur = z
     return _expand(ct, a, b, ids, parent, first, sib, sel_s, sel_t, pred)
+
+
+#: what :func:`_extend_path` did with the node a path's last node chose
+_PATH_DONE = 0
+_PATH_LONGER = 1
+_PATH_CYCLE = 2
+
+
+@njit(cache=True)
+def _extend_path(state, path, depth, u):
+    """The walk of both Edmonds drivers: the last node ``path[depth]`` chose its cheapest
+    entering arc, from (the supernode) ``u``. ``state``: 0 unseen, 1 on the path, 2 done.
+
+    If ``u`` is done, every node of the path is done too (:data:`_PATH_DONE`); if unseen, it
+    extends the path at ``depth + 1`` (:data:`_PATH_LONGER`); else it is on the path and
+    closes a cycle (:data:`_PATH_CYCLE`), which the caller contracts."""
+    if state[u] == 2:
+        for p in range(depth + 1):
+            state[path[p]] = 2
+        return _PATH_DONE
+    if state[u] == 0:
+        path[depth + 1] = u
+        state[u] = 1
+        return _PATH_LONGER
+    return _PATH_CYCLE
 
 
 @njit(cache=True)
@@ -401,14 +423,11 @@ def sparse_arborescence(
             sel_t[cur] = pool_h[be]
             sel_w[cur] = best
             u = id_of[top[bx]]
-            if state[u] == 2:
-                for p in range(depth + 1):
-                    state[path[p]] = 2
+            step = _extend_path(state, path, depth, u)
+            if step == _PATH_DONE:
                 break
-            if state[u] == 0:
+            if step == _PATH_LONGER:
                 depth += 1
-                path[depth] = u
-                state[u] = 1
                 cur = u
                 continue
             z = ids
