@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from covtsp._tsplib_kernels import metric_value
+
 
 @njit(cache=True)
 def one_tree(c: np.ndarray, pi: np.ndarray, deg: np.ndarray, key: np.ndarray, parent: np.ndarray) -> float:
@@ -366,13 +368,24 @@ def scan(c: np.ndarray, out: np.ndarray) -> tuple[float, float]:
 
 
 # ---------------------------------------------------------------- the upper estimate
+#
+# Each kernel reads its costs through _cost: the matrix ``c`` when ``kind < 0``, else the
+# TSPLIB metric ``kind`` of the coordinates ``x``, ``y`` (the matrix the reader would
+# build, entry by entry: :func:`covtsp._tsplib_kernels.metric_value`).
 
 
 @njit(cache=True)
-def nn_tour_candidates(c: np.ndarray, nbr: np.ndarray, start: int) -> np.ndarray:
-    """Nearest-neighbour tour from ``start`` that looks at the candidate lists ``nbr``
-    first and scans the unvisited nodes only when every candidate is visited."""
-    n = c.shape[0]
+def _cost(c: np.ndarray, kind: int, x: np.ndarray, y: np.ndarray, i: int, j: int) -> float:
+    if kind < 0:
+        return c[i, j]
+    return metric_value(kind, x[i], y[i], x[j], y[j])
+
+
+@njit(cache=True)
+def _nn_tour(
+    c: np.ndarray, kind: int, x: np.ndarray, y: np.ndarray, nbr: np.ndarray, start: int
+) -> np.ndarray:
+    n = nbr.shape[0]
     rest = np.arange(n)
     where = np.arange(n)
     seen = np.zeros(n, dtype=np.bool_)
@@ -392,19 +405,35 @@ def nn_tour_candidates(c: np.ndarray, nbr: np.ndarray, start: int) -> np.ndarray
         best = np.inf
         nxt = -1
         for t in range(nbr.shape[1]):
-            x = nbr[v, t]
-            if not seen[x] and c[v, x] < best:
-                best = c[v, x]
-                nxt = x
+            u = nbr[v, t]
+            if not seen[u]:
+                w = _cost(c, kind, x, y, v, u)
+                if w < best:
+                    best = w
+                    nxt = u
         if nxt < 0:
-            row = c[v]
             for q in range(m):
-                x = rest[q]
-                if row[x] < best:
-                    best = row[x]
-                    nxt = x
+                u = rest[q]
+                w = _cost(c, kind, x, y, v, u)
+                if w < best:
+                    best = w
+                    nxt = u
         v = nxt
     return tour
+
+
+@njit(cache=True)
+def nn_tour_candidates(c: np.ndarray, nbr: np.ndarray, start: int) -> np.ndarray:
+    """Nearest-neighbour tour from ``start`` that looks at the candidate lists ``nbr``
+    first and scans the unvisited nodes only when every candidate is visited."""
+    none = np.empty(0)
+    return _nn_tour(c, -1, none, none, nbr, start)
+
+
+@njit(cache=True)
+def nn_tour_xy(kind: int, x: np.ndarray, y: np.ndarray, nbr: np.ndarray, start: int) -> np.ndarray:
+    """:func:`nn_tour_candidates` on the metric ``kind`` of the coordinates ``x``, ``y``."""
+    return _nn_tour(np.empty((0, 0)), kind, x, y, nbr, start)
 
 
 @njit(cache=True)
@@ -427,12 +456,9 @@ def _reverse(tour: np.ndarray, pos: np.ndarray, i: int, j: int) -> None:
 
 
 @njit(cache=True)
-def two_opt(c: np.ndarray, tour: np.ndarray, nbr: np.ndarray, max_moves: int) -> int:
-    """First-improvement 2-opt over neighbour lists ``nbr`` on a symmetric matrix, in place.
-
-    A queue of nodes to look at (don't-look bits); at most ``max_moves`` moves. Returns
-    the moves made.
-    """
+def _two_opt(
+    c: np.ndarray, kind: int, x: np.ndarray, y: np.ndarray, tour: np.ndarray, nbr: np.ndarray, max_moves: int
+) -> int:
     n = tour.size
     pos = np.empty(n, dtype=np.int64)
     for p in range(n):
@@ -451,25 +477,25 @@ def two_opt(c: np.ndarray, tour: np.ndarray, nbr: np.ndarray, max_moves: int) ->
         for side in range(2):
             pa = pos[a]
             b = tour[(pa + 1) % n] if side == 0 else tour[(pa - 1) % n]
-            cab = c[a, b]
+            cab = _cost(c, kind, x, y, a, b)
             for t in range(nbr.shape[1]):
-                x = nbr[a, t]
-                cax = c[a, x]
-                if cax >= cab:
+                u = nbr[a, t]
+                cau = _cost(c, kind, x, y, a, u)
+                if cau >= cab:
                     break
-                px = pos[x]
-                y = tour[(px + 1) % n] if side == 0 else tour[(px - 1) % n]
-                if x == b or y == a:
+                pu = pos[u]
+                v = tour[(pu + 1) % n] if side == 0 else tour[(pu - 1) % n]
+                if u == b or v == a:
                     continue
-                delta = cax + c[b, y] - cab - c[x, y]
+                delta = cau + _cost(c, kind, x, y, b, v) - cab - _cost(c, kind, x, y, u, v)
                 if delta < -1e-9 * (1.0 + cab):
                     if side == 0:
-                        _reverse(tour, pos, (pa + 1) % n, px)
+                        _reverse(tour, pos, (pa + 1) % n, pu)
                     else:
-                        _reverse(tour, pos, pa, (px - 1) % n)
+                        _reverse(tour, pos, pa, (pu - 1) % n)
                     moves += 1
                     improved = True
-                    for z in (a, b, x, y):
+                    for z in (a, b, u, v):
                         if not inq[z]:
                             inq[z] = True
                             queue[(head + count) % n] = z
@@ -485,9 +511,117 @@ def two_opt(c: np.ndarray, tour: np.ndarray, nbr: np.ndarray, max_moves: int) ->
 
 
 @njit(cache=True)
+def two_opt(c: np.ndarray, tour: np.ndarray, nbr: np.ndarray, max_moves: int) -> int:
+    """First-improvement 2-opt over neighbour lists ``nbr`` on a symmetric matrix, in place.
+
+    A queue of nodes to look at (don't-look bits); at most ``max_moves`` moves. Returns
+    the moves made.
+    """
+    none = np.empty(0)
+    return _two_opt(c, -1, none, none, tour, nbr, max_moves)
+
+
+@njit(cache=True)
+def two_opt_xy(
+    kind: int, x: np.ndarray, y: np.ndarray, tour: np.ndarray, nbr: np.ndarray, max_moves: int
+) -> int:
+    """:func:`two_opt` on the metric ``kind`` of the coordinates ``x``, ``y``."""
+    return _two_opt(np.empty((0, 0)), kind, x, y, tour, nbr, max_moves)
+
+
+@njit(cache=True)
 def tour_length(c: np.ndarray, tour: np.ndarray) -> float:
     n = tour.size
     total = 0.0
     for p in range(n):
         total += c[tour[p], tour[(p + 1) % n]]
     return total
+
+
+@njit(cache=True)
+def pair_costs_xy(kind: int, x: np.ndarray, y: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The costs ``c[a[k], b[k]]`` of the metric ``kind`` of the coordinates ``x``, ``y``."""
+    out = np.empty(a.size)
+    for k in range(a.size):
+        out[k] = metric_value(kind, x[a[k]], y[a[k]], x[b[k]], y[b[k]])
+    return out
+
+
+@njit(cache=True)
+def one_tree_xy(
+    kind: int,
+    x: np.ndarray,
+    y: np.ndarray,
+    pi: np.ndarray,
+    deg: np.ndarray,
+    key: np.ndarray,
+    parent: np.ndarray,
+) -> float:
+    """:func:`one_tree` of the matrix of the metric ``kind`` of the coordinates ``x``, ``y``,
+    its costs computed as Prim reads them (no matrix: at n = 13,509 the matrix is 1.46 GB,
+    whose first touch alone costs seconds). The same tree and length as :func:`one_tree`
+    on the reader's matrix, so ``L - 2 sum(pi)`` is a valid bound on the file's tours."""
+    n = x.shape[0]
+    rest = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        deg[i] = 0
+        key[i] = np.inf
+        parent[i] = -1
+        if i >= 2:
+            rest[m] = i
+            m += 1
+    total = 0.0
+    v = 1
+    while m > 0:
+        best = np.inf
+        nxt = -1
+        pv = pi[v]
+        xv = x[v]
+        yv = y[v]
+        kept = 0
+        for k in range(m):
+            j = rest[k]
+            if j == v:
+                continue
+            rest[kept] = j
+            kept += 1
+            w = metric_value(kind, xv, yv, x[j], y[j]) + pv + pi[j]
+            if w < key[j]:
+                key[j] = w
+                parent[j] = v
+            if key[j] < best:
+                best = key[j]
+                nxt = j
+        m = kept
+        if nxt < 0:
+            break
+        total += best
+        deg[nxt] += 1
+        deg[parent[nxt]] += 1
+        v = nxt
+    row0 = pair_costs_xy(kind, x, y, np.zeros(n - 1, np.int64), np.arange(1, n))
+    return total + _root_edges(row0, pi, deg, parent)
+
+
+@njit(cache=True)
+def _root_edges(row0: np.ndarray, pi: np.ndarray, deg: np.ndarray, parent: np.ndarray) -> float:
+    """Node 0's two cheapest penalised edges (``row0[j - 1]`` the cost of edge 0-j), added
+    to the 1-tree's degrees and ``parent[0]``, ``parent[1]``; returns their length."""
+    b1 = np.inf
+    b2 = np.inf
+    j1 = -1
+    j2 = -1
+    for j in range(1, pi.size):
+        w = row0[j - 1] + pi[0] + pi[j]
+        if w < b1:
+            b2, j2 = b1, j1
+            b1, j1 = w, j
+        elif w < b2:
+            b2, j2 = w, j
+    deg[0] = 2
+    deg[j1] += 1
+    deg[j2] += 1
+    parent[0] = j1
+    parent[1] = j2
+    return b1 + b2

@@ -161,31 +161,41 @@ EUC_2D, CEIL_2D, MAN_2D, MAX_2D, ATT = 0, 1, 2, 3, 4
 
 
 @njit(cache=True, nogil=True)
-def metric_rows(kind: int, x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
-    """The ``n x n`` matrix of a TSPLIB coordinate metric into ``out``.
+def metric_value(kind: int, xi: float, yi: float, xj: float, yj: float) -> float:
+    """One cost of a TSPLIB coordinate metric (``kind`` one of the codes above): the same
+    floating-point operations, in the same order, as the numpy code of :mod:`covtsp.tsplib`.
 
-    The same floating-point operations, in the same order, as the numpy code of
-    :mod:`covtsp.tsplib` (``sqrt``, ``floor``, ``ceil`` and the arithmetic are correctly
-    rounded in both), so both give the identical matrix; one pass and no temporaries
-    (numpy's blocks make several 8-byte temporaries per entry). GEO's trigonometry is
-    left to numpy, whose ``cos`` / ``arccos`` may differ from libm's in the last bit.
+    The one definition of these costs in compiled code: :func:`metric_rows` builds the
+    reader's matrix from it, and :mod:`covtsp._held_karp_kernels` its 1-trees without a
+    matrix, so that a bound computed from the coordinates is a bound on the file's matrix.
+    """
+    dx = xi - xj
+    dy = yi - yj
+    if kind == EUC_2D:
+        return np.floor(np.sqrt(dx * dx + dy * dy) + 0.5)
+    if kind == CEIL_2D:
+        return np.ceil(np.sqrt(dx * dx + dy * dy))
+    if kind == MAN_2D:
+        return np.floor(abs(dx) + abs(dy) + 0.5)
+    if kind == MAX_2D:
+        return np.floor(max(abs(dx), abs(dy)) + 0.5)
+    r = np.sqrt((dx * dx + dy * dy) / 10.0)
+    t = np.floor(r + 0.5)
+    return t + 1.0 if t < r else t
+
+
+@njit(cache=True, nogil=True)
+def metric_rows(kind: int, x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
+    """The ``n x n`` matrix of a TSPLIB coordinate metric into ``out`` (:func:`metric_value`).
+
+    ``sqrt``, ``floor``, ``ceil`` and the arithmetic are correctly rounded both here and
+    in numpy, so both give the identical matrix; one pass and no temporaries (numpy's
+    blocks make several 8-byte temporaries per entry). GEO's trigonometry is left to
+    numpy, whose ``cos`` / ``arccos`` may differ from libm's in the last bit.
     """
     n = x.shape[0]
     for i in range(n):
         xi = x[i]
         yi = y[i]
         for j in range(n):
-            dx = xi - x[j]
-            dy = yi - y[j]
-            if kind == EUC_2D:
-                out[i, j] = np.floor(np.sqrt(dx * dx + dy * dy) + 0.5)
-            elif kind == CEIL_2D:
-                out[i, j] = np.ceil(np.sqrt(dx * dx + dy * dy))
-            elif kind == MAN_2D:
-                out[i, j] = np.floor(abs(dx) + abs(dy) + 0.5)
-            elif kind == MAX_2D:
-                out[i, j] = np.floor(max(abs(dx), abs(dy)) + 0.5)
-            else:
-                r = np.sqrt((dx * dx + dy * dy) / 10.0)
-                t = np.floor(r + 0.5)
-                out[i, j] = t + 1.0 if t < r else t
+            out[i, j] = metric_value(kind, xi, yi, x[j], y[j])

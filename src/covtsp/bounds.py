@@ -264,14 +264,14 @@ def held_karp_ascent(
         if c.shape != (n, n) or np.shape(coords) != (n, 2):
             raise ValueError(f"held_karp_bound needs a square matrix and n x 2 coords, got {c.shape}")
         nbr = _coordinate_candidates(np.asarray(coords, dtype=np.float64))
-        w, pi, done, cut, parent = _sparse_ascent(c, nbr, clock, iters)
+        w, pi, done, cut, parent = _sparse_ascent(_MatrixCosts(c), nbr, clock, iters)
         big = _tree_max(c, parent)
         return Ascent(_safe(w, n, big, pi, False), pi, done, time.perf_counter() - clock.t0, cut)
     c, nbr, big, integral = _check_matrix(costs, "held_karp_bound", _CANDIDATES)
     if n <= _DENSE_MAX_N:
         w, pi, done, cut = _dense_ascent(c, nbr, clock, iters)
     else:
-        w, pi, done, cut, _ = _sparse_ascent(c, nbr, clock, iters)
+        w, pi, done, cut, _ = _sparse_ascent(_MatrixCosts(c), nbr, clock, iters)
     return Ascent(_safe(w, n, big, pi, integral), pi, done, time.perf_counter() - clock.t0, cut)
 
 
@@ -287,12 +287,70 @@ def _coordinate_candidates(xy: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(idx[~mine].reshape(n, _CANDIDATES), dtype=np.int64)
 
 
+def _tree_edges(parent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 1-tree ``parent``'s edges as two arrays of end nodes."""
+    n = parent.size
+    return np.concatenate([np.arange(2, n), np.zeros(2, np.int64)]), np.concatenate([parent[2:], parent[:2]])
+
+
 def _tree_max(c: np.ndarray, parent: np.ndarray) -> float:
     """The largest ``|c|`` on the 1-tree ``parent`` (its edges are all the sum reads)."""
-    n = c.shape[0]
-    j = np.arange(2, n)
-    edges = np.concatenate([c[j, parent[2:]], c[0, parent[:2]]])
-    return float(np.abs(edges).max())
+    a, b = _tree_edges(parent)
+    return float(np.abs(c[a, b]).max())
+
+
+class _MatrixCosts:
+    """The sparse ascent's view of its costs: an n x n matrix (see :class:`_PointCosts`)."""
+
+    def __init__(self, c: np.ndarray) -> None:
+        self.c = c
+        self.n = c.shape[0]
+
+    def upper(self, nbr: np.ndarray) -> tuple[float, np.ndarray]:
+        return _upper_estimate(self.c, nbr)
+
+    def dense(self, pi: np.ndarray) -> tuple[float, np.ndarray]:
+        return _dense_w(self.c, pi)
+
+    def pairs(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(self.c[a, b])
+
+
+class _PointCosts:
+    """The costs of a TSPLIB coordinate metric computed from the coordinates as they are
+    read (:mod:`covtsp._held_karp_kernels`' ``*_xy`` kernels), never held as a matrix; the
+    same values as the reader's matrix (:func:`covtsp._tsplib_kernels.metric_value`)."""
+
+    def __init__(self, kind: int, xy: np.ndarray) -> None:
+        self.kind = kind
+        self.x = np.ascontiguousarray(xy[:, 0], dtype=np.float64)
+        self.y = np.ascontiguousarray(xy[:, 1], dtype=np.float64)
+        self.n = xy.shape[0]
+
+    def upper(self, nbr: np.ndarray) -> tuple[float, np.ndarray]:
+        from covtsp import _held_karp_kernels as k
+
+        tour = k.nn_tour_xy(self.kind, self.x, self.y, nbr, 0)
+        k.two_opt_xy(self.kind, self.x, self.y, tour, nbr, 3 * self.n)
+        return float(self.pairs(tour, np.roll(tour, -1)).sum()), tour
+
+    def dense(self, pi: np.ndarray) -> tuple[float, np.ndarray]:
+        from covtsp import _held_karp_kernels as k
+
+        n = self.n
+        parent = np.empty(n, dtype=np.int64)
+        deg = np.zeros(n, dtype=np.int64)
+        length = k.one_tree_xy(self.kind, self.x, self.y, pi, deg, np.empty(n), parent)
+        return length - 2.0 * math.fsum(pi.tolist()), parent
+
+    def pairs(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        from covtsp import _held_karp_kernels as k
+
+        a = np.ascontiguousarray(a, dtype=np.int64)
+        return k.pair_costs_xy(self.kind, self.x, self.y, a, np.ascontiguousarray(b, dtype=np.int64))
+
+
+_Costs = _MatrixCosts | _PointCosts
 
 
 def _dense_ascent(
@@ -313,7 +371,7 @@ def _dense_ascent(
 
 
 def _candidate_graph(
-    n: int, nbr: np.ndarray, extra: list[np.ndarray], c: np.ndarray
+    n: int, nbr: np.ndarray, extra: list[np.ndarray], costs: _Costs
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """CSR of the undirected graph: ``i - nbr[i, :]`` plus the 1-tree ``parent`` arrays in ``extra``."""
     rows = [np.repeat(np.arange(n), nbr.shape[1]), *(np.arange(n) for _ in extra)]
@@ -331,23 +389,23 @@ def _candidate_graph(
     src, dst = src[order], dst[order]
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
-    return indptr, np.ascontiguousarray(dst, dtype=np.int64), np.ascontiguousarray(c[src, dst])
+    return indptr, np.ascontiguousarray(dst, dtype=np.int64), costs.pairs(src, dst)
 
 
 def _sparse_ascent(
-    c: np.ndarray, nbr: np.ndarray, clock: _Clock, iters: int
+    costs: _Costs, nbr: np.ndarray, clock: _Clock, iters: int
 ) -> tuple[float, np.ndarray, int, bool, np.ndarray]:
     """Ascent on the candidate graph, dense evaluations; returns (best dense w, its
     penalties, sparse iterations, cut short, its 1-tree's ``parent``)."""
 
-    n = c.shape[0]
-    upper, tour = _upper_estimate(c, nbr)
+    n = costs.n
+    upper, tour = costs.upper(nbr)
     ring = np.empty(n, dtype=np.int64)
     ring[tour] = np.roll(tour, -1)
     # the plain 1-tree first: a valid bound whatever happens next, and the measured
     # time of a dense evaluation, which the budget keeps in reserve from then on
     t = time.perf_counter()
-    best_w, best_parent = _dense_w(c, np.zeros(n))
+    best_w, best_parent = costs.dense(np.zeros(n))
     t_dense = time.perf_counter() - t
     best_pi = np.zeros(n)
     trees = [ring, best_parent]  # the tour's edges connect the candidate graph
@@ -357,7 +415,7 @@ def _sparse_ascent(
     total = 0
     cut = False
     for _ in range(_MAX_ROUNDS):
-        indptr, adj, wt = _candidate_graph(n, nbr, trees, c)
+        indptr, adj, wt = _candidate_graph(n, nbr, trees, costs)
         reserve = 1.2 * t_dense + 0.05
         if clock.left() < reserve + 0.1:
             cut = True
@@ -366,7 +424,7 @@ def _sparse_ascent(
         done, cut = clock.chunks(steps, state, iters, reserve, (_STALL_WINDOW, _STALL_RTOL))
         total += done
         t = time.perf_counter()
-        w, parent = _dense_w(c, pi_best)
+        w, parent = costs.dense(pi_best)
         t_dense = time.perf_counter() - t
         if w > best_w:
             best_w, best_pi, best_parent = w, pi_best.copy(), parent
@@ -428,9 +486,20 @@ def load_symmetric_kernels() -> None:
     c.flags.writeable = False  # an Instance's matrix is read-only: numba types it apart
     held_karp_ascent(c, max_iter=2)
     nbr = _coordinate_candidates(xy)
-    _sparse_ascent(c, nbr, _Clock(None), 2)
+    _sparse_ascent(_MatrixCosts(c), nbr, _Clock(None), 2)
     mk.largest_abs(c)
     _LOADED.add("symmetric")
+
+
+def load_point_kernels() -> None:
+    """:func:`load_symmetric_kernels` for :func:`point_bound`: its ``*_xy`` kernels and the
+    k-d tree, loaded by a run on 12 points (outside the bound's time budget)."""
+    if "points" in _LOADED:
+        return
+    xy = np.random.default_rng(0).random((12, 2)) * 100.0
+    costs = _PointCosts(0, xy)
+    _sparse_ascent(costs, _coordinate_candidates(xy), _Clock(None), 2)
+    _LOADED.add("points")
 
 
 def warmup() -> None:
@@ -793,3 +862,45 @@ def instance_bound(instance: Instance, *, kind: str = "auto", time_budget: float
         elif hk.cut_short:
             lb = replace(lb, cut_short=True)
     return replace(lb, seconds=time.perf_counter() - t0)
+
+
+def point_bound(weight_type: str, xy: np.ndarray, *, time_budget: float | None = None) -> LowerBound:
+    """The Held-Karp 1-tree bound of a TSPLIB coordinate file, from its coordinates alone.
+
+    ``weight_type`` is one of the metrics :data:`covtsp.tsplib.metrics.KERNEL_METRICS`
+    computes compiled (EUC_2D, CEIL_2D, MAN_2D, MAX_2D, ATT); ``xy`` the file's node
+    coordinates (``n x 2``, n >= 3), whose costs the caller vouches are finite and within
+    :func:`covtsp.instance.cost_limit` (the reader checks it: ``covtsp.tsplib.read_lazy``).
+    The costs are computed as the ascent reads them, exactly the reader's matrix entries
+    (:func:`covtsp._tsplib_kernels.metric_value`), so the value is the bound
+    :func:`instance_bound` would give on that matrix by the same steps, without its
+    ``8 n^2`` bytes (usa13509: 1.46 GB, seconds of first-touch page faults alone). Up to
+    :data:`_DENSE_MAX_N` nodes the matrix is small and is built (dense ascent); above, every
+    step is the sparse one and every dense 1-tree (the bound) is Prim on the coordinates.
+    Every metric here is integer-valued, so the value is rounded up. ``time_budget``
+    counts everything, loading the compiled kernels included (``covtsp info`` gives it
+    what is left of its own budget).
+    """
+    from covtsp.tsplib.metrics import KERNEL_METRICS, metric_matrix
+
+    if weight_type not in KERNEL_METRICS:
+        raise ValueError(f"point_bound computes {', '.join(KERNEL_METRICS)}, not {weight_type!r}")
+    xy = np.ascontiguousarray(xy, dtype=np.float64)
+    n = xy.shape[0]
+    if xy.ndim != 2 or xy.shape[1] != 2 or n < 3:
+        raise ValueError(f"point_bound needs n x 2 coordinates with n >= 3, got shape {xy.shape}")
+    clock = _Clock(time_budget)
+    if n <= _DENSE_MAX_N:
+        c = metric_matrix(weight_type, xy)
+        np.fill_diagonal(c, 0.0)
+        c.flags.writeable = False  # as an Instance's: the kernels loaded are the same
+        load_symmetric_kernels()
+        hk = held_karp_ascent(c, time_budget=max(clock.left(), 0.05))
+        seconds = time.perf_counter() - clock.t0
+        return LowerBound(hk.value, "held-karp", seconds, hk.cut_short, hk.penalties, hk.penalties)
+    load_point_kernels()
+    costs = _PointCosts(KERNEL_METRICS[weight_type], xy)
+    w, pi, _, cut, parent = _sparse_ascent(costs, _coordinate_candidates(xy), clock, _MAX_ITER)
+    big = float(np.abs(costs.pairs(*_tree_edges(parent))).max())
+    value = _safe(w, n, big, pi, True)
+    return LowerBound(value, "held-karp", time.perf_counter() - clock.t0, cut, pi, pi)

@@ -10,6 +10,7 @@ import argparse
 import importlib
 import json
 import sys
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -20,6 +21,12 @@ from covtsp.jsonout import json_safe
 from covtsp.textvalues import integer_flag, number_flag, params_from_text, parse_key_values, pop_force
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+#: ``covtsp info``'s default wall time: its bound ends this long after the command started
+#: (issue 17's target is 10 s for any TSPLIB file up to 20,000 nodes; the rest is margin
+#: for a loaded machine and for the last dense 1-tree, which the deadline does not cut)
+INFO_SECONDS = 7.0
+#: the least bound budget ``covtsp info`` gives by default, however long the read took
+INFO_MIN_BOUND_SECONDS = 1.0
 
 #: Modules that add their own subcommands: each has ``add_commands(subparsers)`` and
 #: must stay light to import (heavy imports go inside the command functions).
@@ -169,21 +176,45 @@ def _max_n(c: Any) -> str:
     return str(c.max_size or "-")
 
 
+def _info_bound(args: argparse.Namespace, source: Any) -> Any:
+    """The lower bound ``covtsp info`` prints (None for ``--bound none``), from the file's
+    coordinates when it was read without its matrix (:func:`covtsp.tsplib.read_lazy`).
+
+    Without ``--bound-time`` the default budget counts the whole command: the bound (loading
+    its kernels included) ends :data:`INFO_SECONDS` after the command started, or
+    :data:`covtsp.bounds.DEFAULT_BOUND_SECONDS` after the bound starts if that is sooner, with at
+    least :data:`INFO_MIN_BOUND_SECONDS` whatever the read took."""
+    from covtsp import bounds, context
+    from covtsp.tsplib import CoordinateFile
+
+    if args.bound == "none":
+        return None
+    budget = context.bound_seconds(args.bound_time, None)
+    if args.bound_time is None:
+        left = INFO_SECONDS - (time.perf_counter() - getattr(args, "started", time.perf_counter()))
+        budget = max(INFO_MIN_BOUND_SECONDS, min(bounds.DEFAULT_BOUND_SECONDS, left))
+    if isinstance(source, CoordinateFile) and source.n >= 3:
+        return bounds.point_bound(source.weight_type, source.points, time_budget=budget)
+    inst = source.instance() if isinstance(source, CoordinateFile) else source
+    return bounds.instance_bound(inst, kind=args.bound, time_budget=budget)
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     from covtsp import context, tsplib
-    from covtsp.bounds import instance_bound
 
-    budget = context.bound_seconds(args.bound_time, None)
-    inst = tsplib.read(args.file)
-    lb = None if args.bound == "none" else instance_bound(inst, kind=args.bound, time_budget=budget)
-    header = {k: v for k, v in inst.meta.items() if k != "source"}
+    context.bound_seconds(args.bound_time, None)  # a bad --bound-time is refused before the file is read
+    # the assignment bound needs the matrix; the 1-tree bound is computed from the coordinates
+    source = tsplib.read(args.file) if args.bound == "assignment" else tsplib.read_lazy(args.file)
+    lb = _info_bound(args, source)
+    header = {k: v for k, v in source.meta.items() if k != "source"}
+    has_coords = isinstance(source, tsplib.CoordinateFile) or source.coords is not None
     info = {
-        "name": inst.name,
-        "n": inst.n,
-        "symmetric": inst.is_symmetric,
-        "integral": inst.is_integral,
-        "start": inst.start,
-        "has_coords": inst.coords is not None,
+        "name": source.name,
+        "n": source.n,
+        "symmetric": source.is_symmetric,
+        "integral": source.is_integral,
+        "start": source.start,
+        "has_coords": has_coords,
         # kept for readers of the earlier output: set when the bound is the assignment bound
         "assignment_bound": lb.value if lb is not None and lb.kind == "assignment" else None,
         "lower_bound": None if lb is None else lb.value,
@@ -191,18 +222,18 @@ def cmd_info(args: argparse.Namespace) -> int:
         "bound_seconds": None if lb is None else lb.seconds,
         "bound_cut_short": False if lb is None else lb.cut_short,
         "header": header,
-        "comment": inst.comment,
+        "comment": source.comment,
     }
     if args.json:
         print(json.dumps(json_safe(info)))
         return EXIT_OK
     for key, value in header.items():
         print(f"{key:<20} {value}")
-    print(f"{'n':<20} {inst.n}")
-    print(f"{'symmetric':<20} {'yes' if inst.is_symmetric else 'no'}")
-    print(f"{'integral costs':<20} {'yes' if inst.is_integral else 'no'}")
-    print(f"{'start node':<20} {inst.start}")
-    print(f"{'coordinates':<20} {'yes' if inst.coords is not None else 'no'}")
+    print(f"{'n':<20} {source.n}")
+    print(f"{'symmetric':<20} {'yes' if source.is_symmetric else 'no'}")
+    print(f"{'integral costs':<20} {'yes' if source.is_integral else 'no'}")
+    print(f"{'start node':<20} {source.start}")
+    print(f"{'coordinates':<20} {'yes' if has_coords else 'no'}")
     if lb is not None:
         cut = ", cut short" if lb.cut_short else ""
         print(f"{lb.kind + ' bound':<20} {_fmt(lb.value)} ({lb.seconds:.2f} s{cut})")
@@ -277,8 +308,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``covtsp`` console script; returns the exit code."""
+    started = time.perf_counter()
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.started = started  # the command's start: covtsp info's default bound budget counts from it
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return EXIT_USAGE

@@ -33,11 +33,12 @@ coordinates), :mod:`~covtsp.tsplib.metrics` (the coordinate metrics),
 from __future__ import annotations
 
 from covtsp.tsplib.files import BYTES_PER_NUMBER, HEADER_BYTES, SMALL_FILE_BYTES, TOUR_WITHOUT_DIMENSION_BYTES
-from covtsp.tsplib.reader import loads, loads_tour, read, read_tour
+from covtsp.tsplib.reader import CoordinateFile, loads, loads_tour, read, read_lazy, read_tour
 from covtsp.tsplib.writer import dumps, write, write_tour
 
 __all__ = [
     "BYTES_PER_NUMBER",
+    "CoordinateFile",
     "HEADER_BYTES",
     "SMALL_FILE_BYTES",
     "TOUR_WITHOUT_DIMENSION_BYTES",
@@ -45,6 +46,7 @@ __all__ = [
     "loads",
     "loads_tour",
     "read",
+    "read_lazy",
     "read_tour",
     "write",
     "write_tour",

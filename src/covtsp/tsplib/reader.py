@@ -4,17 +4,19 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import TypeVar
 
 import numpy as np
 
 from covtsp.errors import InstanceError, TSPLIBError, shorten
-from covtsp.instance import Instance
+from covtsp.instance import Instance, cost_limit
 from covtsp.tsplib.files import path_argument, read_text
 from covtsp.tsplib.header import START_RE, Parsed, choice, dimension, line_at, scan
-from covtsp.tsplib.metrics import METRIC_TEMPORARIES, METRICS, metric_matrix
+from covtsp.tsplib.metrics import KERNEL_METRICS, METRIC_TEMPORARIES, METRICS, metric_matrix
 from covtsp.tsplib.sections import FORMATS, coords, explicit, node_ids, numbers, require_memory
 
 _INSTANCE_TYPES = ("TSP", "ATSP")
@@ -58,6 +60,88 @@ def read(path: str | os.PathLike[str]) -> Instance:
     name = path_argument(path, "read")
     text, raw = read_text(name, tour=False)
     return _guarded(name, lambda: _build_instance(scan(text, name, raw)))
+
+
+@dataclass(frozen=True, eq=False)
+class CoordinateFile:
+    """A TSPLIB file whose costs a coordinate metric defines, read without its n x n matrix
+    (:func:`read_lazy`).
+
+    ``name``, ``n``, ``start``, ``comment`` and ``meta`` are what :func:`read`'s Instance
+    would hold; ``points`` are the NODE_COORD_SECTION coordinates the metric is computed
+    from (``n x 2``); ``has_display`` whether the file has DISPLAY_DATA_SECTION (the
+    Instance's ``coords`` then come from there). Every metric here is symmetric and
+    integer-valued, and the reader has checked that its costs are finite and within
+    :func:`covtsp.instance.cost_limit`. :meth:`instance` builds the Instance.
+    """
+
+    name: str
+    n: int
+    weight_type: str
+    points: np.ndarray = field(repr=False)
+    start: int
+    comment: str
+    meta: Mapping[str, str] = field(repr=False)
+    has_display: bool
+    _parsed: Parsed = field(repr=False)
+
+    @property
+    def is_symmetric(self) -> bool:
+        return True
+
+    @property
+    def is_integral(self) -> bool:
+        return True
+
+    def instance(self) -> Instance:
+        """The file's :class:`~covtsp.instance.Instance` (its matrix computed now)."""
+        return _guarded(self._parsed.path, lambda: _build_instance(self._parsed))
+
+
+def read_lazy(path: str | os.PathLike[str]) -> Instance | CoordinateFile:
+    """Read a TSPLIB TSP or ATSP file, without its matrix when coordinates define it.
+
+    A file whose EDGE_WEIGHT_TYPE is one of :data:`covtsp.tsplib.metrics.KERNEL_METRICS`
+    (EUC_2D, CEIL_2D, MAN_2D, MAX_2D, ATT) gives a :class:`CoordinateFile`: header and
+    coordinates checked as :func:`read` checks them (the same errors, the same refusal
+    of a matrix that would not fit), but no ``8 n^2`` bytes (usa13509: 1.46 GB, whose
+    first touch alone takes seconds). Costs so large that :func:`read` might refuse them
+    (a bounding box beyond :func:`covtsp.instance.cost_limit`), and every other file,
+    give :func:`read`'s Instance.
+    """
+    name = path_argument(path, "read_lazy")
+    text, raw = read_text(name, tour=False)
+    return _guarded(name, lambda: _build_lazy(scan(text, name, raw)))
+
+
+def _build_lazy(parsed: Parsed) -> Instance | CoordinateFile:
+    _, n, weight_type = _checked_header(parsed)
+    if weight_type not in KERNEL_METRICS:
+        return _build_instance(parsed)
+    xy = _metric_coords(parsed, n, weight_type)
+    # every metric here is at most |dx| + |dy| + 1 (the rounding): the bounding box's
+    # sides bound every cost (with room for the float rounding of dx, dy); beyond the
+    # limit, read() decides (it may refuse the file)
+    with np.errstate(over="ignore", invalid="ignore"):
+        reach = float(np.ptp(xy[:, 0]) + np.ptp(xy[:, 1])) * (1.0 + 1e-9) + 1.0
+    if not reach <= cost_limit(n):
+        return _build_instance(parsed)
+    display = parsed.sections.get("DISPLAY_DATA_SECTION")
+    if display is not None:
+        coords(parsed, display, n)  # checked as read() checks it
+    comment, start = _comment_and_start(parsed, n)
+    xy.flags.writeable = False
+    return CoordinateFile(
+        name=parsed.header.get("NAME", Path(parsed.path).stem),
+        n=n,
+        weight_type=weight_type,
+        points=xy,
+        start=start,
+        comment=comment,
+        meta=MappingProxyType(_meta(parsed)),
+        has_display=display is not None,
+        _parsed=parsed,
+    )
 
 
 def loads(text: str, path: str = "<string>") -> Instance:
@@ -128,7 +212,8 @@ def _guarded(path: str, parse: Callable[[], _T]) -> _T:
         raise TSPLIBError(f"could not parse the file ({type(exc).__name__}: {exc})", path) from exc
 
 
-def _build_instance(parsed: Parsed) -> Instance:
+def _checked_header(parsed: Parsed) -> tuple[str, int, str]:
+    """TYPE, DIMENSION and EDGE_WEIGHT_TYPE of an instance file, and its sections, checked."""
     kind = parsed.header.get("TYPE")
     if kind in _OTHER_TYPES:
         hint = " (tour files are read with read_tour)" if kind == "TOUR" else ""
@@ -142,26 +227,43 @@ def _build_instance(parsed: Parsed) -> Instance:
         choice(parsed, "NODE_COORD_TYPE", ("TWOD_COORDS",), ("THREED_COORDS", "NO_COORDS"))
     if "DISPLAY_DATA_TYPE" in parsed.header:
         choice(parsed, "DISPLAY_DATA_TYPE", _DISPLAY_TYPES)
+    if weight_type == "EXPLICIT" and "EDGE_WEIGHT_FORMAT" not in parsed.header:
+        formats = ", ".join(FORMATS)
+        message = f"EDGE_WEIGHT_TYPE EXPLICIT needs 'EDGE_WEIGHT_FORMAT : <format>', one of {formats}"
+        raise parsed.fail(message, parsed.line_of("EDGE_WEIGHT_TYPE"))
+    if weight_type != "EXPLICIT" and "EDGE_WEIGHT_SECTION" in parsed.sections:
+        message = (
+            f"EDGE_WEIGHT_SECTION given, but EDGE_WEIGHT_TYPE {weight_type} "
+            "computes the weights from coordinates"
+        )
+        raise parsed.fail(message, parsed.sections["EDGE_WEIGHT_SECTION"].line)
+    return kind, n, weight_type
 
+
+def _metric_coords(parsed: Parsed, n: int, weight_type: str) -> np.ndarray:
+    """The NODE_COORD_SECTION of a coordinate metric, after checking that its matrix fits."""
+    # checked before the coordinates are read: the matrix is what takes the memory
+    what = f"the {n} x {n} {weight_type} matrix computed from the coordinates"
+    require_memory(parsed, 8 * n * n + METRIC_TEMPORARIES, what, parsed.line_of("DIMENSION"))
+    return coords(parsed, parsed.section("NODE_COORD_SECTION", f"EDGE_WEIGHT_TYPE {weight_type}"), n)
+
+
+def _meta(parsed: Parsed) -> dict[str, str]:
+    meta = dict(parsed.header)
+    if parsed.comments:
+        meta["COMMENT"] = "\n".join(v for _, v in parsed.comments)
+    meta["source"] = parsed.path
+    return meta
+
+
+def _build_instance(parsed: Parsed) -> Instance:
+    kind, n, weight_type = _checked_header(parsed)
     node_xy = None
     if weight_type == "EXPLICIT":
-        if "EDGE_WEIGHT_FORMAT" not in parsed.header:
-            formats = ", ".join(FORMATS)
-            message = f"EDGE_WEIGHT_TYPE EXPLICIT needs 'EDGE_WEIGHT_FORMAT : <format>', one of {formats}"
-            raise parsed.fail(message, parsed.line_of("EDGE_WEIGHT_TYPE"))
         fmt = choice(parsed, "EDGE_WEIGHT_FORMAT", FORMATS, ("FUNCTION",))
         costs = explicit(parsed, parsed.section("EDGE_WEIGHT_SECTION", "EDGE_WEIGHT_TYPE EXPLICIT"), n, fmt)
     else:
-        if "EDGE_WEIGHT_SECTION" in parsed.sections:
-            message = (
-                f"EDGE_WEIGHT_SECTION given, but EDGE_WEIGHT_TYPE {weight_type} "
-                "computes the weights from coordinates"
-            )
-            raise parsed.fail(message, parsed.sections["EDGE_WEIGHT_SECTION"].line)
-        # checked before the coordinates are read: the matrix is what takes the memory
-        what = f"the {n} x {n} {weight_type} matrix computed from the coordinates"
-        require_memory(parsed, 8 * n * n + METRIC_TEMPORARIES, what, parsed.line_of("DIMENSION"))
-        node_xy = coords(parsed, parsed.section("NODE_COORD_SECTION", f"EDGE_WEIGHT_TYPE {weight_type}"), n)
+        node_xy = _metric_coords(parsed, n, weight_type)
         costs = metric_matrix(weight_type, node_xy)
     if node_xy is None and "NODE_COORD_SECTION" in parsed.sections:
         node_xy = coords(parsed, parsed.sections["NODE_COORD_SECTION"], n)
@@ -172,10 +274,6 @@ def _build_instance(parsed: Parsed) -> Instance:
     np.fill_diagonal(costs, 0.0)
     costs.flags.writeable = False
     comment, start = _comment_and_start(parsed, n)
-    meta = dict(parsed.header)
-    if parsed.comments:
-        meta["COMMENT"] = "\n".join(v for _, v in parsed.comments)
-    meta["source"] = parsed.path
     inst = Instance(
         name=parsed.header.get("NAME", Path(parsed.path).stem),
         costs=costs,
@@ -183,7 +281,7 @@ def _build_instance(parsed: Parsed) -> Instance:
         # display data is what the file asks plots to show; node coordinates otherwise
         coords=node_xy if display is None else coords(parsed, display, n),
         comment=comment,
-        meta=meta,
+        meta=_meta(parsed),
     )
     if kind == "TSP" and not inst.is_symmetric:
         i, j = np.argwhere(inst.costs != inst.costs.T)[0]
