@@ -21,7 +21,7 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from covtsp.solver import Capabilities, SolveContext, SolverOutput, Status, StopReason
-from covtsp.solvers._scaling import DEFAULT_MAX_VALUE, MAX_VALUE_LIMIT, scale_costs
+from covtsp.solvers._scaling import DEFAULT_MAX_VALUE, MAX_VALUE_LIMIT
 
 FirstSolution = Literal[
     "AUTOMATIC",
@@ -56,6 +56,17 @@ _READOUT_MARGIN_S = 0.02
 MAX_TOUR_SUM = 2**62
 
 
+#: what a run holds beyond the instance's matrix (:attr:`Capabilities.matrix_copies`):
+#: the row lists (a pointer a cell) and OR-Tools' int64 copy, alive together during
+#: RegisterTransitMatrix
+MATRIX_COPIES = 2.0
+#: the Python int objects of the scaled costs are shared per value through a table of
+#: ``top + 1`` entries when ``top`` (the largest scaled arc) is at most this; above,
+#: every cell gets its own int (28 bytes more a cell)
+SHARED_INTS_MAX = 1 << 22
+_BLOCK = 1 << 20  # entries per block of the scans below: bounds their temporaries
+
+
 class ORToolsRouting:
     """OR-Tools routing (first-solution strategy + local-search metaheuristic)."""
 
@@ -69,10 +80,11 @@ class ORToolsRouting:
         uses_initial_tour=True,
         summary="OR-Tools routing, PATH_CHEAPEST_ARC + GUIDED_LOCAL_SEARCH by default "
         "(deterministic, no seed)",
-        # measured on usa13509: 8 x the matrix at the peak, the matrix included
-        matrix_copies=7.0,
-        matrix_copies_reason="the scaled integer matrix, its temporaries, the Python lists OR-Tools reads "
-        "it from, and OR-Tools' own copy",
+        # measured on usa13509 (benchmarks/README.md, "Big TSPLIB files"): RegisterTransitMatrix
+        # takes a list of lists of Python ints and keeps an int64 copy
+        matrix_copies=MATRIX_COPIES,
+        matrix_copies_reason="the Python lists OR-Tools reads the scaled costs from (8 bytes a "
+        "cell, the ints shared per value) and OR-Tools' own int64 copy",
     )
 
     @dataclass(frozen=True)
@@ -105,8 +117,8 @@ class ORToolsRouting:
 
         n = instance.n
         start = instance.start
-        scaled = scale_costs(instance.costs, max_value=params.max_value)
-        if n * float(scaled.ints.max()) > MAX_TOUR_SUM:
+        scaled = transit_scaling(instance.costs, params.max_value)
+        if n * scaled.top > MAX_TOUR_SUM:
             return SolverOutput(
                 tour=None,
                 status=Status.ERROR,
@@ -116,7 +128,9 @@ class ORToolsRouting:
             )
         manager = pywrapcp.RoutingIndexManager(n, 1, start)
         routing = pywrapcp.RoutingModel(manager)
-        transit = routing.RegisterTransitMatrix(scaled.ints.tolist())
+        rows = transit_rows(instance.costs, scaled)
+        transit = routing.RegisterTransitMatrix(rows)
+        del rows  # OR-Tools holds its own int64 copy now: the lists' memory is free for the search
         routing.SetArcCostEvaluatorOfAllVehicles(transit)
 
         search = pywrapcp.DefaultRoutingSearchParameters()
@@ -180,6 +194,77 @@ class ORToolsRouting:
         )
 
 
+@dataclass(frozen=True)
+class TransitScaling:
+    """How :func:`transit_rows` scales a matrix: ``rint((c - shift) * factor)`` off the
+    diagonal, 0 on it; the same numbers as :func:`covtsp.solvers._scaling.scale_costs`
+    (its rule for ``factor`` and ``shift``), found without its n x n temporaries."""
+
+    factor: float
+    shift: float
+    top: float
+    """the largest scaled off-diagonal arc"""
+
+
+def _row_blocks(n: int) -> list[tuple[int, int]]:
+    step = max(1, _BLOCK // max(n, 1))
+    return [(lo, min(n, lo + step)) for lo in range(0, n, step)]
+
+
+def _off_diagonal(block: np.ndarray, lo: int, fill: float) -> np.ndarray:
+    """A copy of the row block ``block`` (rows ``lo..``) with its diagonal cells set to ``fill``."""
+    out = np.array(block, dtype=np.float64)
+    r = np.arange(out.shape[0])
+    out[r, lo + r] = fill
+    return out
+
+
+def transit_scaling(costs: np.ndarray, max_value: int) -> TransitScaling:
+    """:func:`~covtsp.solvers._scaling.scale_costs`' factor and shift for ``costs``, by
+    passes over blocks of rows (no n x n temporary; at n = 13,509 its temporaries were
+    several copies of the 1.46 GB matrix)."""
+    n = costs.shape[0]
+    blocks = _row_blocks(n)
+    low = min(float(_off_diagonal(costs[lo:hi], lo, np.inf).min()) for lo, hi in blocks) if n > 1 else 0.0
+    shift = min(0.0, low)
+    top, integral = 0.0, True
+    with np.errstate(over="ignore"):
+        for lo, hi in blocks:
+            shifted = _off_diagonal(costs[lo:hi], lo, shift) - shift
+            top = max(top, float(shifted.max()))
+            integral = integral and bool(np.array_equal(shifted, np.round(shifted)))
+    if not np.isfinite(top):
+        raise ValueError("cost range too large to scale to integers (max - min arc overflows)")
+    factor = 1.0
+    if top > 0 and not (integral and top <= max_value):
+        with np.errstate(over="ignore"):
+            factor = max_value / top
+        if not np.isfinite(factor):
+            factor = 2.0**1000  # subnormal costs: every arc rounds to 0, as scale_costs does
+    return TransitScaling(float(factor), shift, float(np.rint(top * factor)))
+
+
+def transit_rows(costs: np.ndarray, scaling: TransitScaling) -> list[list[int]]:
+    """The scaled costs as the list of lists of Python ints ``RegisterTransitMatrix`` takes
+    (it refuses numpy arrays and lazy sequences), built row by row from the float matrix.
+
+    The ints are shared per value (a table of ``top + 1`` int objects, when ``top <=``
+    :data:`SHARED_INTS_MAX`), so the lists cost a pointer a cell, not a pointer and a
+    28-byte int: at n = 13,509, 1.46 GB instead of 6.6 GB."""
+    n = costs.shape[0]
+    table = None
+    if scaling.top <= SHARED_INTS_MAX:
+        table = np.empty(int(scaling.top) + 1, dtype=object)
+        table[:] = range(int(scaling.top) + 1)
+    rows: list[list[int]] = []
+    with np.errstate(over="ignore"):
+        for i in range(n):
+            ints = np.rint((costs[i] - scaling.shift) * scaling.factor).astype(np.int64)
+            ints[i] = 0
+            rows.append(table[ints].tolist() if table is not None else ints.tolist())
+    return rows
+
+
 def _status_name(routing: object) -> str:
     """The routing status as its enum name (ROUTING_SUCCESS, ...) for messages."""
     from ortools.constraint_solver import routing_enums_pb2
@@ -191,4 +276,4 @@ def _status_name(routing: object) -> str:
         return "status unknown"
 
 
-__all__ = ["ORToolsRouting"]
+__all__ = ["MATRIX_COPIES", "ORToolsRouting", "TransitScaling", "transit_rows", "transit_scaling"]

@@ -193,6 +193,43 @@ def held_karp_sparse() -> dict[str, Any]:
     }
 
 
+@case
+def held_karp_points() -> dict[str, Any]:
+    """The ``*_xy`` kernels (costs from coordinates) beside the matrix kernels on the
+    reader's matrix of the same points: test_kernels_python checks they agree."""
+    from covtsp import _held_karp_kernels as k
+    from covtsp import _tsplib_kernels as tk
+
+    n = 8
+    rng = np.random.default_rng(12)
+    x = np.round(rng.uniform(0, 300, n), 1)
+    y = np.round(rng.uniform(0, 300, n), 1)
+    pi = rng.normal(0.0, 4.0, n)
+    out: dict[str, Any] = {}
+    for kind in (tk.EUC_2D, tk.CEIL_2D, tk.MAN_2D, tk.MAX_2D, tk.ATT):
+        c = np.empty((n, n))
+        tk.metric_rows(kind, x, y, c)
+        np.fill_diagonal(c, 0.0)
+        nbr = np.empty((n, 3), dtype=np.int64)
+        k.scan(c, nbr)
+        trees = []
+        for one_tree, args in ((k.one_tree, (c,)), (k.one_tree_xy, (kind, x, y))):
+            deg = np.zeros(n, dtype=np.int64)
+            parent = np.empty(n, dtype=np.int64)
+            trees.append([one_tree(*args, pi, deg, np.empty(n), parent), deg, parent])
+        tours = [k.nn_tour_candidates(c, nbr, 1), k.nn_tour_xy(kind, x, y, nbr, 1)]
+        moves = [k.two_opt(c, tours[0], nbr, 20), k.two_opt_xy(kind, x, y, tours[1], nbr, 20)]
+        a, b = np.arange(n), np.roll(np.arange(n), 3)
+        out[str(kind)] = {
+            "costs": c,
+            "trees": trees,
+            "tours": tours,
+            "moves": moves,
+            "pairs": [c[a, b], k.pair_costs_xy(kind, x, y, a, b)],
+        }
+    return out
+
+
 # ---------------------------------------------------------------- covtsp._arborescence_kernels
 
 

@@ -154,6 +154,19 @@ def test_held_karp_kernels_against_brute_force(compiled_run: dict[str, Any]) -> 
     assert value <= math.ceil(w - 1e-9) and value >= w - 1.0
 
 
+def test_point_kernels_are_the_matrix_kernels_on_the_readers_matrix(compiled_run: dict[str, Any]) -> None:
+    """one_tree_xy, nn_tour_xy, two_opt_xy and pair_costs_xy compute their costs from the
+    coordinates; on every metric they give what the matrix kernels give on metric_rows'
+    matrix (the same tree, length and tours), so a bound from the points is one on the file."""
+    for kind, r in compiled_run["held_karp_points"].items():
+        (l_mat, deg_mat, par_mat), (l_xy, deg_xy, par_xy) = r["trees"]
+        assert l_mat == l_xy and deg_mat == deg_xy and par_mat == par_xy, kind
+        assert sum(deg_xy) == 2 * len(deg_xy)  # a 1-tree: n edges
+        assert r["tours"][0] == r["tours"][1] and r["moves"][0] == r["moves"][1], kind
+        assert sorted(r["tours"][1]) == list(range(len(r["costs"])))
+        assert r["pairs"][0] == r["pairs"][1], kind
+
+
 def test_sparse_one_tree_on_the_complete_graph_is_the_dense_one(compiled_run: dict[str, Any]) -> None:
     from covtsp import _held_karp_kernels as k
 

@@ -280,11 +280,12 @@ def _coordinate_candidates(xy: np.ndarray) -> np.ndarray:
     from scipy.spatial import cKDTree
 
     n = xy.shape[0]
-    _, idx = cKDTree(xy).query(xy, _CANDIDATES + 1)
+    k = min(_CANDIDATES, n - 1)
+    _, idx = cKDTree(xy).query(xy, k + 1)
     mine = idx == np.arange(n)[:, None]
     # drop each node itself (or, among duplicate points, the farthest one)
     mine[~mine.any(axis=1), -1] = True
-    return np.ascontiguousarray(idx[~mine].reshape(n, _CANDIDATES), dtype=np.int64)
+    return np.ascontiguousarray(idx[~mine].reshape(n, k), dtype=np.int64)
 
 
 def _tree_edges(parent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
