@@ -16,6 +16,9 @@ never committed). Run it under the benchmark lock, alone::
 
     flock /tmp/covtsp-bench.lock python benchmarks/bench_big.py --tsplib /work/notes/tsplib-extra
 
+Further files for ``info`` (e.g. a seeded 20,000-node coordinate file and an explicit
+matrix made in /tmp): ``--info-files PATH,PATH``.
+
 Peak memory per solver at a short limit (the lock is not needed for memory)::
 
     python benchmarks/bench_big.py --tsplib DIR --files usa13509 --no-info \\
@@ -145,12 +148,22 @@ def bench_solve(path: Path, solver: str, args: argparse.Namespace, optimum: floa
     print(line, flush=True)
 
 
-def bench_info(path: Path, args: argparse.Namespace) -> None:
-    runs = [run([*covtsp_command(), "info", str(path)]) for _ in range(args.repeats)]
+def bench_info(path: Path, args: argparse.Namespace, optimum: float | None) -> None:
+    runs = [run([*covtsp_command(), "info", str(path), "--json"]) for _ in range(args.repeats)]
     walls = [r.wall for r in runs]
     ok = _median(walls) <= INFO_TARGET_S
     peak = _median([r.rss_bytes for r in runs]) / 2**30
     line = f"info  {path.stem:10s} wall {_median(walls):7.2f} s ({_runs(walls)})  peak {peak:5.2f} GiB"
+    bounds = []
+    for r in runs:
+        try:
+            bounds.append(float(json.loads(r.out)["lower_bound"]))
+        except (ValueError, KeyError, TypeError):
+            continue
+    if bounds and optimum:
+        line += f"  bound {_median(bounds) / optimum:.4f} x opt"
+    elif bounds:
+        line += f"  bound {_median(bounds):.10g}"
     line += f"  exit {','.join(str(r.code) for r in runs)}"
     line += f"  [target <= {INFO_TARGET_S:g} s {'met' if ok else 'MISSED'}]"
     print(line, flush=True)
@@ -175,6 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--no-info", action="store_true", help="skip covtsp info")
     parser.add_argument("--info-max-n", type=int, default=20000, help="info on every file up to this n")
+    parser.add_argument(
+        "--info-files", default="", help="comma-separated paths of further files to time info on"
+    )
     args = parser.parse_args(argv)
     best = optima(args.tsplib)
     stamp = time.strftime("%Y-%m-%d %H:%M:%S")
@@ -187,10 +203,12 @@ def main(argv: list[str] | None = None) -> int:
         for solver in [s for s in args.solvers.split(",") if s]:
             bench_solve(path, solver, args, best.get(stem))
     if not args.no_info:
-        for path in sorted(args.tsplib.glob("*.tsp")) + sorted(args.tsplib.glob("*.atsp")):
+        paths = sorted(args.tsplib.glob("*.tsp")) + sorted(args.tsplib.glob("*.atsp"))
+        paths += [Path(p) for p in args.info_files.split(",") if p]
+        for path in paths:
             n = dimension(path)
             if n is not None and n <= args.info_max_n:
-                bench_info(path, args)
+                bench_info(path, args, best.get(path.stem))
     print(f"# done, load average {os.getloadavg()[0]:.1f}")
     return 0
 
