@@ -410,3 +410,40 @@ def test_numeric_flags_refuse_non_ascii_digits_naming_the_flag(capsys, argv, fla
     err = capsys.readouterr().err
     assert exc.value.code == 2 and f"argument {flag}: expected " in err and "'\u0661'" in err
     assert "Traceback" not in err
+
+
+def test_info_on_a_coordinate_file_answers_without_the_matrix(capsys, tmp_path, monkeypatch):
+    """A coordinate file is read without its matrix (tsplib.read_lazy): the same fields as
+    the Instance gives, and a 1-tree bound from the points that no tour beats."""
+    from covtsp import tsplib
+
+    xy = np.round(np.random.default_rng(41).uniform(0, 1000, (60, 2)), 2)
+    lines = [
+        "NAME: pts60",
+        "TYPE: TSP",
+        "DIMENSION: 60",
+        "EDGE_WEIGHT_TYPE: EUC_2D",
+        "COMMENT : start_node=3",
+    ]
+    lines += ["NODE_COORD_SECTION", *(f"{i + 1} {x} {y}" for i, (x, y) in enumerate(xy.tolist())), "EOF"]
+    path = tmp_path / "pts60.tsp"
+    path.write_text("\n".join(lines) + "\n")
+
+    def no_matrix(*_a, **_k):
+        raise AssertionError("info built the matrix")
+
+    monkeypatch.setattr(tsplib.reader, "metric_matrix", no_matrix)
+    monkeypatch.setattr("covtsp.bounds._DENSE_MAX_N", 10)  # the sparse path: no matrix at all
+    code, out, _ = run_cli(capsys, "info", str(path), "--json")
+    monkeypatch.undo()
+    info = json.loads(out)
+    inst = covtsp.read(path)
+    assert code == 0 and info["n"] == 60 and info["start"] == inst.start == 2
+    assert info["symmetric"] is inst.is_symmetric and info["integral"] is inst.is_integral
+    assert info["has_coords"] is True and info["header"] == {
+        k: v for k, v in inst.meta.items() if k != "source"
+    }
+    tour = covtsp.solve(inst, "two-opt", bound=False, seed=1)
+    assert info["lower_bound_kind"] == "held-karp" and 0.8 * tour.cost <= info["lower_bound"] <= tour.cost
+    code, out, _ = run_cli(capsys, "info", str(path), "--json", "--bound", "none")
+    assert code == 0 and json.loads(out)["lower_bound"] is None

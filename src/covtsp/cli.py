@@ -180,22 +180,29 @@ def _info_bound(args: argparse.Namespace, source: Any) -> Any:
     """The lower bound ``covtsp info`` prints (None for ``--bound none``), from the file's
     coordinates when it was read without its matrix (:func:`covtsp.tsplib.read_lazy`).
 
-    Without ``--bound-time`` the default budget counts the whole command: the bound (loading
-    its kernels included) ends :data:`INFO_SECONDS` after the command started, or
-    :data:`covtsp.bounds.DEFAULT_BOUND_SECONDS` after the bound starts if that is sooner, with at
-    least :data:`INFO_MIN_BOUND_SECONDS` whatever the read took."""
+    Without ``--bound-time`` the default budget counts the whole command: the bound ends
+    :data:`INFO_SECONDS` after the command started (reading the file and loading the
+    kernels come first), or :data:`covtsp.bounds.DEFAULT_BOUND_SECONDS` after the ascent
+    starts if that is sooner, with at least :data:`INFO_MIN_BOUND_SECONDS` whatever the
+    read took."""
     from covtsp import bounds, context
     from covtsp.tsplib import CoordinateFile
 
     if args.bound == "none":
         return None
+    points = isinstance(source, CoordinateFile) and source.n >= 3
+    inst = source.instance() if isinstance(source, CoordinateFile) and not points else source
+    # the kernels first (from numba's cache: seconds on a busy machine), then what is left
+    if points:
+        bounds.load_point_kernels()
+    elif args.bound != "assignment" and inst.n >= 3 and inst.is_symmetric:
+        bounds.load_symmetric_kernels()
     budget = context.bound_seconds(args.bound_time, None)
     if args.bound_time is None:
         left = INFO_SECONDS - (time.perf_counter() - getattr(args, "started", time.perf_counter()))
         budget = max(INFO_MIN_BOUND_SECONDS, min(bounds.DEFAULT_BOUND_SECONDS, left))
-    if isinstance(source, CoordinateFile) and source.n >= 3:
+    if points:
         return bounds.point_bound(source.weight_type, source.points, time_budget=budget)
-    inst = source.instance() if isinstance(source, CoordinateFile) else source
     return bounds.instance_bound(inst, kind=args.bound, time_budget=budget)
 
 
