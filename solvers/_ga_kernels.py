@@ -43,6 +43,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from covtsp.solvers._eax_kernels import LOCAL_ABOVE, SegWork, local_child, prepare_local
 from covtsp.solvers._lk_kernels import ChainSpace, ChainWork, lk_run
 from covtsp.solvers._local_search import (
     SearchSpace,
@@ -192,13 +193,17 @@ class EaxWork(NamedTuple):
     #: bool: node is on an AB-cycle already found
     mark: np.ndarray
     sub: SubtourWork
+    #: the offspring built locally above LOCAL_ABOVE nodes (:mod:`_eax_kernels`)
+    seg: SegWork
 
     @classmethod
     def empty(cls, n: int) -> EaxWork:
         """Zeroed work arrays for tours of ``n`` nodes."""
         a = np.zeros((6, n), dtype=np.int64)
         ptr = np.zeros(n + 1, dtype=np.int64)
-        return cls(a[0], a[1], a[2], a[3], ptr, a[4], a[5], np.zeros(n, dtype=np.bool_), SubtourWork.empty(n))
+        mark = np.zeros(n, dtype=np.bool_)
+        seg = SegWork.empty(n if n > LOCAL_ABOVE else 1)
+        return cls(a[0], a[1], a[2], a[3], ptr, a[4], a[5], mark, SubtourWork.empty(n), seg)
 
 
 class Memetic(NamedTuple):
@@ -450,14 +455,20 @@ def eax_crossover(sp: SearchSpace, sA, costA, sB, n_children, state, ew: EaxWork
     chosen = ew.chosen
     best = np.inf
     made = 0
+    local = sA.shape[0] > LOCAL_ABOVE  # offspring in time proportional to the change
+    if local and ncyc > 1:
+        prepare_local(sA, ew.work, ew.seg)
     for q in range(ncyc):
         if made >= n_children:
             break
         if ncyc == 1:
             break  # the only E-set turns A into B: nothing new
         chosen[0] = ew.order[q]
-        d = _child_from_eset(sp, sA, ew, 1)
         made += 1
+        if local:
+            best = local_child(sp, sA, costA, ew, 1, best)
+            continue
+        d = _child_from_eset(sp, sA, ew, 1)
         if costA + d < best:
             best = costA + d
             ew.child[:] = ew.work
@@ -471,8 +482,11 @@ def eax_crossover(sp: SearchSpace, sA, costA, sB, n_children, state, ew: EaxWork
                 m += 1
         if m < 2 or m >= ncyc:
             continue
-        d = _child_from_eset(sp, sA, ew, m)
         made += 1
+        if local:
+            best = local_child(sp, sA, costA, ew, m, best)
+            continue
+        d = _child_from_eset(sp, sA, ew, m)
         if costA + d < best:
             best = costA + d
             ew.child[:] = ew.work

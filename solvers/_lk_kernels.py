@@ -43,6 +43,11 @@ from numba import njit
 
 from covtsp.solvers._local_search import exchange, fill_pos, pop_node, push_node, rand_int
 
+#: above this many nodes a chain's tentative steps are kept as a list of path segments
+#: (O(depth) per step) instead of block exchanges of the tour array (O(n) per step); the
+#: chain found is the same, only its best prefix is applied to the array
+VIRTUAL_ABOVE = 2000
+
 
 @njit(cache=True)
 def _rel(pos: np.ndarray, s: int, x: int, n: int) -> int:
@@ -97,6 +102,10 @@ class ChainWork(NamedTuple):
     stk: np.ndarray
     #: the arcs the chain added, two per step (2 max_depth x 2)
     added: np.ndarray
+    #: above VIRTUAL_ABOVE nodes: the chain's path as segments ``(first, last)`` of
+    #: positions on the path before it, and a second buffer (2 max_depth + 4 x 2 each)
+    segs: np.ndarray
+    segs2: np.ndarray
 
     @classmethod
     def empty(cls, n: int, max_depth: int) -> ChainWork:
@@ -109,6 +118,8 @@ class ChainWork(NamedTuple):
             np.zeros(n, dtype=np.int64),
             np.zeros((max_depth, 5), dtype=np.int64),
             np.zeros((2 * max_depth, 2), dtype=np.int64),
+            np.zeros((2 * max_depth + 4, 2), dtype=np.int64),
+            np.zeros((2 * max_depth + 4, 2), dtype=np.int64),
         )
 
 
@@ -284,6 +295,213 @@ def _chain(sp: ChainSpace, tour, w: ChainWork, s, breadth1, breadth2, info):
 
 
 @njit(cache=True)
+def _v_locate(segs, m, r):
+    """Where the node at position ``r`` of the path before the chain is now: ``(position
+    on the chain's path, its segment)``."""
+    off = 0
+    for j in range(m):
+        lo = segs[j, 0]
+        hi = segs[j, 1]
+        if lo <= r <= hi:
+            return off + r - lo, j
+        off += hi - lo + 1
+    return -1, -1
+
+
+@njit(cache=True)
+def _v_pred(tour, ps, n, segs, r, j):
+    """The node before the one at old position ``r`` (in segment ``j``) on the chain's path;
+    -1 for the path's first node."""
+    if r > segs[j, 0]:
+        return tour[(ps + r - 1) % n]
+    if j == 0:
+        return -1
+    return tour[(ps + segs[j - 1, 1]) % n]
+
+
+@njit(cache=True)
+def _v_take(segs, m, a, b, out, mo):
+    """Append the chain path's positions ``a .. b`` to the segment list ``out[:mo]``
+    (joining a piece that continues the last one); returns the new length."""
+    off = 0
+    for j in range(m):
+        lo = segs[j, 0]
+        length = segs[j, 1] - lo + 1
+        s0 = max(a, off)
+        s1 = min(b, off + length - 1)
+        if s0 <= s1:
+            first = lo + s0 - off
+            last = lo + s1 - off
+            if mo > 0 and out[mo - 1, 1] + 1 == first:
+                out[mo - 1, 1] = last
+            else:
+                out[mo, 0] = first
+                out[mo, 1] = last
+                mo += 1
+        off += length
+    return mo
+
+
+@njit(cache=True)
+def _v_step(w: ChainWork, m, it, iu1, n):
+    """The step at path positions ``it`` (t) and ``iu1`` (u1): ``s..p t..u u1..e`` becomes
+    ``s..p u1..e t..u``; returns the new segment count."""
+    segs = w.segs
+    out = w.segs2
+    mo = _v_take(segs, m, 0, it - 1, out, 0)
+    mo = _v_take(segs, m, iu1, n - 1, out, mo)
+    mo = _v_take(segs, m, it, iu1 - 1, out, mo)
+    for j in range(mo):
+        segs[j, 0] = out[j, 0]
+        segs[j, 1] = out[j, 1]
+    return mo
+
+
+@njit(cache=True)
+def _best_step_virtual(sp: ChainSpace, tour, w: ChainWork, m, s, ps, e, G, depth):
+    """:func:`_best_step` on the chain's segment list (the array holds the path before the
+    chain); returns ``(gain, t, u1, p, u, position of t, position of u1)``."""
+    costs = sp.costs
+    du = sp.du
+    dv = sp.dv
+    cand = sp.cand
+    eps = sp.eps
+    pos = w.pos
+    segs = w.segs
+    added = w.added
+    n = tour.shape[0]
+    k = cand.shape[1]
+    bG = -np.inf
+    best = (-1, -1, -1, -1, -1, -1)
+    for a in range(k):
+        tt = cand[e, a]
+        if tt == s:
+            continue
+        h1 = G - (costs[e, tt] - du[e] - dv[tt])
+        if h1 <= eps:
+            continue
+        rt = (pos[tt] - ps) % n
+        itt, jt = _v_locate(segs, m, rt)
+        pp = _v_pred(tour, ps, n, segs, rt, jt)
+        if _is_added(added, 2 * depth, pp, tt):
+            continue
+        h1 += costs[pp, tt] - du[pp] - dv[tt]
+        for b in range(k):
+            uu1 = cand[pp, b]
+            if uu1 == s:
+                continue
+            h2 = h1 - (costs[pp, uu1] - du[pp] - dv[uu1])
+            if h2 <= eps:
+                continue
+            ru = (pos[uu1] - ps) % n
+            iu1, ju = _v_locate(segs, m, ru)
+            if iu1 <= itt:
+                continue
+            uu = _v_pred(tour, ps, n, segs, ru, ju)
+            if _is_added(added, 2 * depth, uu, uu1):
+                continue
+            h = h2 + (costs[uu, uu1] - du[uu] - dv[uu1])
+            if h > bG:
+                bG = h
+                best = (tt, uu1, pp, uu, itt, iu1)
+    return bG, best
+
+
+@njit(cache=True)
+def _deepen_virtual(sp: ChainSpace, tour, w: ChainWork, m, s, ps, u, G, R):
+    """:func:`_deepen` on the chain's segment list (``m`` segments, the first step in
+    them); returns ``(best gain, its depth)``."""
+    costs = sp.costs
+    n = tour.shape[0]
+    depth = 1
+    best_gain = sp.eps
+    best_depth = 0
+    closed = R - costs[u, s]
+    if closed > best_gain:
+        best_gain = closed
+        best_depth = 1
+    e = u
+    while depth < sp.max_depth:
+        bG, best = _best_step_virtual(sp, tour, w, m, s, ps, e, G, depth)
+        bt, bu1, p, u, it, iu1 = best
+        if bt < 0:
+            break
+        R += -costs[e, bt] + costs[p, bt] - costs[p, bu1] + costs[u, bu1]
+        G = bG
+        m = _v_step(w, m, it, iu1, n)
+        _record_step(w.stk, w.added, depth, p, u, e, bt, bu1)
+        depth += 1
+        closed = R - costs[u, s]
+        if closed > best_gain:
+            best_gain = closed
+            best_depth = depth
+        e = u
+    return best_gain, best_depth
+
+
+@njit(cache=True)
+def _chain_virtual(sp: ChainSpace, tour, w: ChainWork, s, breadth1, breadth2, info):
+    """:func:`_chain` with the tentative steps on a segment list: the same chain is
+    found, and only its best prefix is applied to the tour array."""
+    costs = sp.costs
+    du = sp.du
+    dv = sp.dv
+    cand = sp.cand
+    eps = sp.eps
+    pos = w.pos
+    stk = w.stk
+    n = tour.shape[0]
+    k = cand.shape[1]
+    ps = pos[s]
+    e0 = tour[(ps - 1) % n]
+    G0 = costs[e0, s] - du[e0] - dv[s]
+    R0 = costs[e0, s]
+    if G0 <= eps:
+        return 0.0
+    for i1 in range(min(breadth1, k)):
+        t = cand[e0, i1]
+        if t == s:
+            continue
+        g1 = G0 - (costs[e0, t] - du[e0] - dv[t])
+        if g1 <= eps:
+            continue
+        p = tour[(pos[t] - 1) % n]
+        rt = (pos[t] - ps) % n
+        for i2 in range(min(breadth2, k)):
+            u1 = cand[p, i2]
+            ru1 = (pos[u1] - ps) % n
+            if u1 == s or ru1 <= rt:
+                continue
+            g2 = g1 + (costs[p, t] - du[p] - dv[t]) - (costs[p, u1] - du[p] - dv[u1])
+            if g2 <= eps:
+                continue
+            u = tour[(pos[u1] - 1) % n]
+            G = g2 + (costs[u, u1] - du[u] - dv[u1])
+            R = R0 - costs[e0, t] + costs[p, t] - costs[p, u1] + costs[u, u1]
+            w.segs[0, 0] = 0
+            w.segs[0, 1] = n - 1
+            m = _v_step(w, 1, rt, ru1, n)
+            _record_step(stk, w.added, 0, p, u, e0, t, u1)
+            best_gain, best_depth = _deepen_virtual(sp, tour, w, m, s, ps, u, G, R)
+            if best_depth > 0:
+                for d in range(best_depth):
+                    exchange(tour, pos, w.buf, stk[d, 0], stk[d, 1], stk[d, 2])
+                info[0] = best_depth
+                return best_gain
+    return 0.0
+
+
+@njit(cache=True)
+def best_chain(sp: ChainSpace, tour, w: ChainWork, s, breadth1, breadth2, info, virtual):
+    """The best improving chain from the tour arc into ``s``, applied (see :func:`_chain`);
+    ``virtual``: its tentative steps on a segment list (:func:`_chain_virtual`, the same
+    chain in O(depth) instead of O(n) per step). Returns the real cost decrease, or 0.0."""
+    if virtual:
+        return _chain_virtual(sp, tour, w, s, breadth1, breadth2, info)
+    return _chain(sp, tour, w, s, breadth1, breadth2, info)
+
+
+@njit(cache=True)
 def lk_run(sp: ChainSpace, tour, w: ChainWork, breadth1, breadth2, max_moves, gain_out, info):
     """Improve ``tour`` in place until the work queue ``w.queue`` empties or ``max_moves``
     moves; ``w.pos`` is the inverse of ``tour`` on entry and is kept current.
@@ -309,7 +527,7 @@ def lk_run(sp: ChainSpace, tour, w: ChainWork, breadth1, breadth2, max_moves, ga
         a = pop_node(queue, inq, qs)
         for side in range(2):
             s = tour[(pos[a] + 1) % n] if side == 0 else a
-            g = _chain(sp, tour, w, s, breadth1, breadth2, info)
+            g = best_chain(sp, tour, w, s, breadth1, breadth2, info, n > VIRTUAL_ABOVE)
             if g > 0.0:
                 gain_out[0] += g
                 done += 1
@@ -401,4 +619,4 @@ def lk_kicks(sp: ChainSpace, tour, w: ChainWork, b1, b2, gain_out, info, kicks: 
     return cost
 
 
-__all__ = ["ChainSpace", "ChainWork", "Kicks", "lk_kicks", "lk_run"]
+__all__ = ["VIRTUAL_ABOVE", "ChainSpace", "ChainWork", "Kicks", "best_chain", "lk_kicks", "lk_run"]
