@@ -22,9 +22,11 @@ instances:
   :func:`covtsp.solvers._ga_kernels.patch_cycles` (over the neighbour lists); only the
   merged subtour's nodes are walked, never the largest one.
 
-The offspring are the same as the sweeping version's but for the order in which ties
-are broken (the smallest subtour among equal sizes, the first of equally cheap
-exchanges), so below :data:`LOCAL_ABOVE` the sweeping version stays (the recorded tours).
+One difference in what is kept: an E-set whose change before merging does not beat the
+best offspring so far is dropped without merging (merging seldom gains, and it is most of
+an offspring's cost). Otherwise the offspring are the sweeping version's but for the order
+in which ties are broken (the smallest subtour among equal sizes, the first of equally
+cheap exchanges). Below :data:`LOCAL_ABOVE` the sweeping version stays (the recorded tours).
 """
 
 from __future__ import annotations

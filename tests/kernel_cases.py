@@ -537,6 +537,61 @@ def alpha_candidates() -> dict[str, Any]:
     return out
 
 
+@case
+def eax_local() -> dict[str, Any]:
+    from covtsp.solvers import _eax_kernels as ek
+    from covtsp.solvers import _ga_kernels as gk
+    from covtsp.solvers import _local_search as ls
+
+    n = 14
+    c = random_costs(n, 46, symmetric=True)
+    out, inn = ls.neighbour_lists(c, 1, symmetric=True)  # short lists: some merges scan all nodes
+    space = ls.SearchSpace(c, out, inn, ls.TWO_OPT, 3, True, ls.move_eps(c))
+    a = np.roll(np.arange(n), -1).astype(np.int64)
+    ew = gk.EaxWork.empty(n)._replace(seg=ek.SegWork.empty(n))
+    cost_a = gk.succ_cost(c, a)
+    out_rows: dict[str, Any] = {"costs": c}
+    for seed in (53, 63, 71):
+        b = np.zeros(n, dtype=np.int64)
+        gk.tour_to_succ(np.random.default_rng(seed).permutation(n).astype(np.int64), b)
+        ncyc = gk.ab_cycles(a, b, ew.pB, ew.mark, ew.cyc_nodes, ew.cyc_ptr)
+        ek.prepare_local(a, ew.work, ew.seg)
+        rows = []
+        for q in range(ncyc + (ncyc >= 3)):
+            m = 1 if q < ncyc else ncyc - 1  # every cycle alone, then all but the last
+            ew.chosen[:m] = [q] if q < ncyc else list(range(m))
+            rows.append([ek.local_child(space, a, cost_a, ew, m, np.inf), ew.child.copy()])
+        kept = ek.local_child(space, a, cost_a, ew, 1, -np.inf)  # dropped: nothing beats -inf
+        out_rows[str(seed)] = {"ncyc": ncyc, "rows": rows, "kept": kept, "work": ew.work.copy()}
+    return out_rows
+
+
+@case
+def lk_segment_list() -> dict[str, Any]:
+    from covtsp.solvers import _lk_kernels as k
+    from covtsp.solvers._local_search import cheapest, fill_pos
+
+    n = 12
+    out: dict[str, Any] = {}
+    for sym in (True, False):
+        c = random_costs(n, 48 + int(sym), symmetric=sym)
+        np.fill_diagonal(c, np.inf)
+        cand = cheapest(c, 4)
+        np.fill_diagonal(c, 0.0)
+        zero = np.zeros(n)
+        sp = k.ChainSpace(c, zero, zero, cand, 1e-9, 5)
+        tour = np.random.default_rng(50).permutation(n).astype(np.int64)
+        rows = []
+        for s in range(n):
+            w = k.ChainWork.empty(n, 5)
+            fill_pos(tour, w.pos)
+            info = np.zeros(1, dtype=np.int64)
+            g = k.best_chain(sp, tour, w, s, 3, 2, info, True)
+            rows.append([g, int(info[0]), tour.copy()])
+        out[str(sym)] = {"costs": c, "rows": rows}
+    return out
+
+
 def run_all(names: list[str]) -> dict[str, Any]:
     """Every case in ``names``: its JSON result, or ``{"error": traceback}``."""
     results: dict[str, Any] = {}
