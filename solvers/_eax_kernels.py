@@ -60,10 +60,10 @@ class SegWork(NamedTuple):
     labelled: np.ndarray
     #: the nodes of the subtour being merged
     members: np.ndarray
-    #: nodes whose successor or predecessor the offspring changed (6 n + 8); ``count``:
+    #: nodes whose successor or predecessor the offspring changed (6 n + 8); ``counts``:
     #: how many, and how many nodes are labelled
     touched: np.ndarray
-    count: np.ndarray
+    counts: np.ndarray
 
     @classmethod
     def empty(cls, n: int) -> SegWork:
@@ -90,14 +90,14 @@ def prepare_local(s_a: np.ndarray, work: np.ndarray, sw: SegWork) -> None:
         work[v] = s_a[v]
         sw.pred[v] = sw.pred_a[v]
         sw.label[v] = -1
-    sw.count[0] = 0
-    sw.count[1] = 0
+    sw.counts[0] = 0
+    sw.counts[1] = 0
 
 
 @njit(cache=True)
 def _touch(sw: SegWork, v: int) -> None:
-    sw.touched[sw.count[0]] = v
-    sw.count[0] += 1
+    sw.touched[sw.counts[0]] = v
+    sw.counts[0] += 1
 
 
 @njit(cache=True)
@@ -117,8 +117,8 @@ def _label(sw: SegWork, big: int, x: int) -> int:
 @njit(cache=True)
 def _relabel(sw: SegWork, x: int, lab: int) -> None:
     if sw.label[x] < 0:
-        sw.labelled[sw.count[1]] = x
-        sw.count[1] += 1
+        sw.labelled[sw.counts[1]] = x
+        sw.counts[1] += 1
     sw.label[x] = lab
 
 
@@ -304,14 +304,14 @@ def local_child(sp, s_a, cost_a, ew, nchosen, best):
     if cost_a + delta < best:
         best = cost_a + delta
         ew.child[:] = work
-    for t in range(sw.count[0]):
+    for t in range(sw.counts[0]):
         x = sw.touched[t]
         work[x] = s_a[x]
         sw.pred[x] = sw.pred_a[x]
-    for t in range(sw.count[1]):
+    for t in range(sw.counts[1]):
         sw.label[sw.labelled[t]] = -1
-    sw.count[0] = 0
-    sw.count[1] = 0
+    sw.counts[0] = 0
+    sw.counts[1] = 0
     return best
 
 
