@@ -31,9 +31,9 @@ allocates each once (``Work.empty(n)``); every Memetic has the same numba type w
 search it selects, so the kernels compile once for both.
 
 Note for developers: numba's on-disk cache (``cache=True``) is keyed on each
-function's own file, so after editing ``_local_search.py``, ``_lk_kernels.py`` or ``_eax_kernels.py`` delete the cached
-``_ga_kernels*.nbi/.nbc`` files in ``solvers/__pycache__`` (installed copies never
-change, so users are not affected).
+function's own file, so after editing ``_local_search.py``, ``_lk_kernels.py`` or
+``_eax_kernels.py`` delete the cached ``_ga_kernels*.nbi/.nbc`` files in
+``solvers/__pycache__`` (installed copies never change, so users are not affected).
 """
 
 from __future__ import annotations
