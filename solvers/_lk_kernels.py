@@ -14,7 +14,11 @@ which each step breaks the closing arc of the one before.
 
 The path is kept closed in the tour array (the virtual arc ``e -> s`` is the array's
 arc into ``s``), so applying a step is one block exchange of
-:func:`covtsp.solvers._local_search.exchange` and undoing it is another.
+:func:`covtsp.solvers._local_search.exchange` and undoing it is another. A block
+exchange costs O(n), and every tentative step of a chain paid it (usa13509: about 1.3 s
+of lk per nearest-neighbour tour); above :data:`VIRTUAL_ABOVE` nodes the tentative steps
+are kept on a list of segments of the path before the chain instead (O(depth) per step,
+the same chain found) and only the best prefix of the chain is applied to the array.
 
 Search (the Lin-Kernighan scheme): from a start arc, the first step tries the first
 ``breadth1 x breadth2`` candidate pairs ``(t, u1)``; from each the chain is deepened
