@@ -43,6 +43,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from covtsp.solvers._lk2_kernels import Lk2Work, lk2_run
 from covtsp.solvers._lk_kernels import ChainSpace, ChainWork, lk_run
 from covtsp.solvers._local_search import (
     SearchSpace,
@@ -214,6 +215,10 @@ class Memetic(NamedTuple):
     breadth2: int
     #: after lk, the or-opt / 2-opt search ``search`` too (symmetric costs: lk never reverses)
     polish: bool
+    #: symmetric costs: the 2-opt based Lin-Kernighan chains of :mod:`_lk2_kernels` on
+    #: ``chain.cand`` (up to ``lk2_depth`` steps) in place of the reversal-free lk
+    lk2: bool
+    lk2_depth: int
 
 
 class MemeticWork(NamedTuple):
@@ -229,10 +234,13 @@ class MemeticWork(NamedTuple):
     #: the lk search's gain accumulator and chain depth
     gain: np.ndarray
     info: np.ndarray
+    #: the symmetric Lin-Kernighan chains' state
+    lk2: Lk2Work
 
     @classmethod
-    def empty(cls, n: int, max_depth: int) -> MemeticWork:
-        """Zeroed work arrays for tours of ``n`` nodes (lk chains of ``max_depth`` steps)."""
+    def empty(cls, n: int, max_depth: int, lk2_depth: int = 1, k: int = 1) -> MemeticWork:
+        """Zeroed work arrays for tours of ``n`` nodes (lk chains of ``max_depth`` steps,
+        symmetric chains of ``lk2_depth`` steps over ``k`` candidates)."""
         s = SearchWork.empty(n)
         c = ChainWork.empty(n, max_depth)
         chain = c._replace(pos=s.pos, queue=s.queue, inq=s.inq, qs=s.qs, buf=s.buf)
@@ -243,6 +251,7 @@ class MemeticWork(NamedTuple):
             chain,
             np.zeros(1),
             np.zeros(1, dtype=np.int64),
+            Lk2Work.empty(lk2_depth, k),
         )
 
 
@@ -254,10 +263,40 @@ class Population(NamedTuple):
 
 
 @njit(cache=True)
-def _best_exchange(costs, nbr_out, nbr_in, succ, sub: SubtourWork, u_lab, m):
+def _flipped_exchanges(costs, nbr, succ, sub: SubtourWork, u_lab, a, best):
+    """Symmetric costs: the cheapest exchange ``(a, a1), (b, b1) -> (a, b), (a1, b1)`` with
+    ``a1 = succ[a]`` of the subtour ``u_lab`` and ``(b, b1)`` an arc outside it, the new edge
+    at ``a`` or at ``a1`` among its neighbours (the subtour is then walked backwards); returns
+    ``(delta, b)`` if cheaper than ``best``, else ``(best, -1)``."""
+    label = sub.label
+    pred = sub.pred
+    a1 = succ[a]
+    caa1 = costs[a, a1]
+    bb = -1
+    for s in range(nbr.shape[1]):
+        b = nbr[a, s]
+        if label[b] != u_lab:
+            b1 = succ[b]
+            d = costs[a, b] + costs[a1, b1] - caa1 - costs[b, b1]
+            if d < best:
+                best = d
+                bb = b
+        b1 = nbr[a1, s]
+        if label[b1] != u_lab:
+            b = pred[b1]
+            d = costs[a, b] + costs[a1, b1] - caa1 - costs[b, b1]
+            if d < best:
+                best = d
+                bb = b
+    return best, bb
+
+
+@njit(cache=True)
+def _best_exchange(costs, nbr_out, nbr_in, succ, sub: SubtourWork, u_lab, m, sym):
     """The cheapest 2-arc exchange ``(a -> a1), (b -> b1) -> (a -> b1), (b -> a1)`` of the
-    subtour ``u_lab`` (its nodes ``sub.members[:m]``) with another subtour; returns
-    ``(delta, a, b)``."""
+    subtour ``u_lab`` (its nodes ``sub.members[:m]``) with another subtour, and on symmetric
+    costs (``sym``) also ``-> (a, b), (a1, b1)`` (:func:`_flipped_exchanges`); returns
+    ``(delta, a, b, flipped)``."""
     n = succ.shape[0]
     k = nbr_out.shape[1]
     label = sub.label
@@ -266,6 +305,7 @@ def _best_exchange(costs, nbr_out, nbr_in, succ, sub: SubtourWork, u_lab, m):
     best = np.inf
     ba = -1
     bb = -1
+    flip = False
     for t in range(m):
         a = members[t]
         a1 = succ[a]
@@ -280,6 +320,7 @@ def _best_exchange(costs, nbr_out, nbr_in, succ, sub: SubtourWork, u_lab, m):
                 best = d
                 ba = a
                 bb = b
+                flip = False
         for s in range(k):
             b = nbr_in[a1, s]
             if label[b] == u_lab:
@@ -290,6 +331,13 @@ def _best_exchange(costs, nbr_out, nbr_in, succ, sub: SubtourWork, u_lab, m):
                 best = d
                 ba = a
                 bb = b
+                flip = False
+        if sym:
+            best, b = _flipped_exchanges(costs, nbr_out, succ, sub, u_lab, a, best)
+            if b >= 0:
+                ba = a
+                bb = b
+                flip = True
     if ba < 0:  # every listed neighbour is inside: scan all outside nodes
         for t in range(m):
             a = members[t]
@@ -303,13 +351,14 @@ def _best_exchange(costs, nbr_out, nbr_in, succ, sub: SubtourWork, u_lab, m):
                     best = d
                     ba = a
                     bb = b
-    return best, ba, bb
+    return best, ba, bb, flip
 
 
 @njit(cache=True)
-def _merge_subtours(costs, nbr_out, nbr_in, succ, sub: SubtourWork, nsub):
-    """Join the subtours of ``succ`` (labelled in ``sub``) into one tour, smallest first;
-    returns the cost change."""
+def _merge_subtours(costs, nbr_out, nbr_in, succ, sub: SubtourWork, nsub, sym):
+    """Join the subtours of ``succ`` (labelled in ``sub``) into one tour, smallest first
+    (``sym``: symmetric costs, a subtour may be joined walked backwards); returns the cost
+    change."""
     n = succ.shape[0]
     label = sub.label
     size = sub.size
@@ -334,7 +383,16 @@ def _merge_subtours(costs, nbr_out, nbr_in, succ, sub: SubtourWork, nsub):
             v = succ[v]
             if v == rep[u_lab]:
                 break
-        best, a, b = _best_exchange(costs, nbr_out, nbr_in, succ, sub, u_lab, m)
+        best, a, b, flip = _best_exchange(costs, nbr_out, nbr_in, succ, sub, u_lab, m, sym)
+        if flip:
+            # walk the subtour backwards: then its arc a1 -> a is exchanged with b -> b1,
+            # giving (a1, b1) and (b, a)
+            a = succ[a]
+            for t in range(m):
+                v = members[t]
+                w = succ[v]
+                succ[v] = pred[v]
+                pred[v] = w
         a1 = succ[a]
         b1 = succ[b]
         succ[a] = b1
@@ -377,16 +435,17 @@ def _label_cycles(succ, sub: SubtourWork):
 
 
 @njit(cache=True)
-def patch_cycles(costs, succ, nbr_out, nbr_in, sub: SubtourWork):
+def patch_cycles(costs, succ, nbr_out, nbr_in, sub: SubtourWork, sym=False):
     """Join the cycles of the successor array ``succ`` (a cycle cover, e.g. the optimal
     assignment) into one tour in place, by the cheapest 2-arc exchanges, smallest cycle
-    first (Karp's patching); returns the cost change."""
+    first (Karp's patching; ``sym``: symmetric costs, a cycle may also be joined walked
+    backwards); returns the cost change."""
     n = succ.shape[0]
     for v in range(n):
         sub.pred[succ[v]] = v
     nsub = _label_cycles(succ, sub)
     if nsub > 1:
-        return _merge_subtours(costs, nbr_out, nbr_in, succ, sub, nsub)
+        return _merge_subtours(costs, nbr_out, nbr_in, succ, sub, nsub, sym)
     return 0.0
 
 
@@ -418,7 +477,7 @@ def _child_from_eset(sp: SearchSpace, sA, ew: EaxWork, nchosen):
     # label subtours; every subtour holds a changed arc, but an O(n) sweep is simplest
     nsub = _label_cycles(work, ew.sub)
     if nsub > 1:
-        delta += _merge_subtours(costs, sp.nbr_out, sp.nbr_in, work, ew.sub, nsub)
+        delta += _merge_subtours(costs, sp.nbr_out, sp.nbr_in, work, ew.sub, nsub, sp.sym)
     return delta
 
 
@@ -518,7 +577,12 @@ def lk_improve_succ(m: Memetic, succ, parent, full, w: MemeticWork):
     the nodes whose arcs differ from ``parent`` (or at every node when ``full``);
     returns its cost."""
     _start_at_changes(succ, parent, full, w)
-    lk_run(m.chain, w.tour, w.chain, m.breadth1, m.breadth2, 1 << 40, w.gain, w.info)
+    if m.lk2:
+        ch, sw = m.chain, w.search
+        lk2_run(ch.costs, ch.cand, w.tour, sw.pos, sw.queue, sw.inq, sw.qs, w.lk2, m.lk2_depth,
+                m.breadth1, m.breadth2, ch.eps)  # fmt: skip
+    else:
+        lk_run(m.chain, w.tour, w.chain, m.breadth1, m.breadth2, 1 << 40, w.gain, w.info)
     tour_to_succ(w.tour, succ)
     return succ_cost(m.chain.costs, succ)
 

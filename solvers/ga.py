@@ -15,14 +15,18 @@ The memetic step (and the search that builds the initial population) is by defau
 from n = 200 on, the variable-depth reversal-free search of :mod:`covtsp.solvers.lk`:
 on asymmetric costs on the arcs of smallest assignment reduced cost (the initial tours
 are then the patched optimal assignment with random double bridges); on symmetric costs
-on the alpha-nearest neighbours of the 1-tree (:mod:`covtsp.solvers._candidates`), its
-partial gains priced by the Held-Karp penalties, each tour it leaves polished by the
-or-opt / or-3opt / 2-opt search (lk never reverses a path). Below n = 200 the step is
-or-opt + or-3opt (+ 2-opt on symmetric costs); ``memetic="or-opt"`` / ``"lk"`` choose
-one whatever the instance. On symmetric costs the local search's neighbour lists are the
-alpha-nearest neighbours too (``candidates="nearest"``: the cheapest ones). The
-penalties are those of the harness's Held-Karp bound when it brings them, else ga runs a
-short ascent of its own inside its budget.
+on the alpha-nearest neighbours of the 1-tree (:mod:`covtsp.solvers._candidates`): up to
+2,000 nodes the Lin-Kernighan chains of 2-opt moves (:mod:`covtsp.solvers._lk2_kernels`),
+beyond them the reversal-free chains priced by the Held-Karp penalties, each tour it
+leaves polished by the or-opt / or-3opt / 2-opt search; the population is then small
+(30 members: each child's step is dear, and more generations win). EAX's subtours are
+merged by 2-arc exchanges, on symmetric costs also with one subtour walked backwards.
+Below n = 200 the step is or-opt + or-3opt (+ 2-opt on symmetric costs);
+``memetic="or-opt"`` / ``"lk"`` choose one whatever the instance. On symmetric costs the
+local search's neighbour lists are the alpha-nearest neighbours too
+(``candidates="nearest"``: the cheapest ones). The penalties are those of the harness's
+Held-Karp bound when it brings them, else ga runs a short ascent of its own inside its
+budget.
 A lower bound also ends a run whose best tour meets it (nothing left to gain): the
 assignment bound on asymmetric costs (computed for the candidates anyway), the
 harness's Held-Karp bound on symmetric ones.
@@ -64,6 +68,16 @@ if TYPE_CHECKING:
 LK_FROM = 200
 #: whether ``memetic="auto"`` uses lk on symmetric costs too (from LK_FROM nodes)
 SYM_LK = True
+#: largest n at which ``sym_move="auto"`` uses the 2-opt Lin-Kernighan chains: each step
+#: reverses a path on the array tour (O(n)); measured at n = 1,000 (smat, at 25 CPU s:
+#: +3.3 % over the Held-Karp bound against +6.8 % with the reversal-free chains; tsmat
+#: +0.25-0.38 % against +0.60-0.66 %), not above 2,000 nodes, where the reversal-free
+#: chains stay
+LK2_UP_TO = 2000
+#: population of the lk step on symmetric costs (at most; n = 1,000 at 25 CPU s, tsmat
+#: instance seeds 1 / 2: 100 members +0.81 / +0.45 % over the bound, 50: +0.44 / +0.25 %,
+#: 30: +0.38 / +0.25 %, 20: +0.23 / +0.36 %; smat 100: +4.7 %, 30: +3.3 %, 20: +3.0 %)
+SYM_LK_POPULATION = 30
 #: ga's own Held-Karp ascent for the alpha-nearness candidates (when the harness's bound
 #: brings no penalties): this share of the time limit, at most this many seconds; without a
 #: time limit this many iterations
@@ -116,6 +130,13 @@ class GeneticAlgorithm:
         #: symmetric costs: the or-opt / or-3opt / 2-opt search after every lk step (lk's
         #: chains never reverse a path, 2-opt moves do)
         lk_polish: bool = True
+        #: symmetric costs, the lk step's chains: "2opt" Lin-Kernighan chains of 2-opt moves
+        #: (paths reversed, :mod:`covtsp.solvers._lk2_kernels`), "or" the reversal-free
+        #: chains of the asymmetric lk priced by the Held-Karp penalties; "auto": "2opt" up
+        #: to LK2_UP_TO nodes, else "or"
+        sym_move: Literal["auto", "2opt", "or"] = "auto"
+        #: longest "2opt" chain (steps)
+        lk2_depth: int = 10
         #: initial tours: "nn" randomised nearest neighbour; "patch" the optimal assignment
         #: patched into a tour plus max(3, n // 20) random double bridges each (lk on
         #: asymmetric costs only; elsewhere "nn");
@@ -132,7 +153,15 @@ class GeneticAlgorithm:
         def __post_init__(self) -> None:
             if self.population != 0 and self.population < 2:
                 raise ValueError(f"population must be 0 (automatic) or >= 2, got {self.population}")
-            for key in ("children", "neighbours", "alpha_neighbours", "greed", "lk_candidates", "lk_depth"):
+            for key in (
+                "children",
+                "neighbours",
+                "alpha_neighbours",
+                "greed",
+                "lk_candidates",
+                "lk_depth",
+                "lk2_depth",
+            ):
                 if getattr(self, key) < 1:
                     raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
             if self.restart_generations < 0:
@@ -209,10 +238,12 @@ class _Run:
         self.step, self.bound, ap_cols = _memetic_step(ctx, search, self.use_lk, self.sym_lists)
         self.init_step = self.step._replace(search=search._replace(moves=moves | ls.TWO_OPT))
         self.eax = gk.EaxWork.empty(n)
-        self.work = gk.MemeticWork.empty(n, self.step.chain.max_depth)
+        self.work = gk.MemeticWork.empty(
+            n, self.step.chain.max_depth, self.step.lk2_depth, self.step.chain.cand.shape[1]
+        )
         self.tour = np.zeros(n, dtype=np.int64)
         self.visited = np.zeros(n, dtype=np.bool_)
-        size = params.population or _auto_population(n, self.use_lk)
+        size = params.population or _auto_population(n, self.use_lk, sym)
         self.pop = gk.Population(np.zeros((size, n), dtype=np.int64), np.zeros(size))
         self.patched = None
         if (
@@ -427,7 +458,9 @@ def _memetic_step(
     if use_lk and sym_lists is not None:
         prices = _read_only(-sym_lists.penalties)
         chain = ChainSpace(costs, prices, prices, sym_lists.by_alpha, search.eps, params.lk_depth)
-        return gk.Memetic(True, search, chain, 5, 3, params.lk_polish), bound, None
+        lk2 = params.sym_move == "2opt" or (params.sym_move == "auto" and costs.shape[0] <= LK2_UP_TO)
+        memetic = gk.Memetic(True, search, chain, 5, 3, params.lk_polish, lk2, params.lk2_depth)
+        return memetic, bound, None
     if use_lk:
         from covtsp.solvers.lk import reduced_cost_candidates
 
@@ -436,12 +469,12 @@ def _memetic_step(
             ctx.assignment, params.lk_candidates, cols=True
         )
         chain = ChainSpace(costs, _read_only(du), _read_only(dv), cand, search.eps, params.lk_depth)
-        return gk.Memetic(True, search, chain, 5, 3, False), bound, ap_cols
+        return gk.Memetic(True, search, chain, 5, 3, False, False, 1), bound, ap_cols
     # a one-node stand-in of the same numba type (read-only duals too): the kernels compile
     # once for both steps
     zero = _read_only(np.zeros(1))
     stand_in = ChainSpace(costs, zero, zero, np.zeros((1, 1), dtype=np.int64), search.eps, 1)
-    return gk.Memetic(False, search, stand_in, 5, 3, False), bound, None
+    return gk.Memetic(False, search, stand_in, 5, 3, False, False, 1), bound, None
 
 
 def _stop_bound(ctx: SolveContext) -> float:
@@ -472,14 +505,17 @@ def _stall_generations(stall: int, budget: Budget, n: int) -> int:
     return max(20, n // 10) if budget.default or unbounded else 0
 
 
-def _auto_population(n: int, lk: bool = False) -> int:
+def _auto_population(n: int, lk: bool = False, sym: bool = False) -> int:
     # large enough for EAX to keep diversity, small enough for many generations in 10 s
     # (measured: 30 members stall on ftv38 where 100 do not; initial tours are cheap).
     # With the lk step beyond n = 1,000 the population shrinks with n so that a generation
     # stays near 0.1 s (amat n = 2,000, 50 members: 105 generations in 15 s). The same on
     # symmetric costs: fnl4461 at 60 s beside lkh, 30 members: 179 generations, +0.88 %
     # above the optimum; 50 members: 36-50 generations, +2.3 % (that run shared the
-    # machine with another of ours)
+    # machine with another of ours). On symmetric costs the lk step (2-opt chains up to
+    # LK2_UP_TO nodes) is dear per child and a small population wins: SYM_LK_POPULATION
+    if lk and sym:
+        return SYM_LK_POPULATION
     if lk and n > 1000:
         return max(30, 100_000 // n)
     return 100

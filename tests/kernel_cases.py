@@ -537,6 +537,32 @@ def alpha_candidates() -> dict[str, Any]:
     return out
 
 
+@case
+def lk2_kernels() -> dict[str, Any]:
+    from covtsp.solvers import _ga_kernels as gk
+    from covtsp.solvers import _lk2_kernels as k
+    from covtsp.solvers import _local_search as ls
+
+    n = 12
+    c = random_costs(n, 46, symmetric=True)
+    nbr, _ = ls.neighbour_lists(c, 4, symmetric=True)
+    out: dict[str, Any] = {"costs": c}
+    for depth, b1, b2 in ((1, 1, 1), (4, 4, 2), (8, 9, 9)):
+        tour = np.random.default_rng(47 + depth).permutation(n).astype(np.int64)
+        pos = np.empty(n, dtype=np.int64)
+        ls.fill_pos(tour, pos)
+        queue, inq, qs = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64)
+        ls.queue_nodes(tour.copy(), queue, inq, qs)
+        w = k.Lk2Work.empty(depth, 4)
+        gain = k.lk2_run(c, nbr, tour, pos, queue, inq, qs, w, depth, b1, b2, 1e-9)
+        out[str(depth)] = {"tour": tour, "gain": gain}
+    # symmetric subtour merging (cycles joined walked backwards too)
+    succ = np.array([1, 2, 0, 4, 5, 6, 3, 8, 9, 10, 11, 7], dtype=np.int64)
+    delta = gk.patch_cycles(c, succ, nbr, nbr, gk.SubtourWork.empty(n), True)
+    out["merged"] = {"succ": succ, "delta": delta}
+    return out
+
+
 def run_all(names: list[str]) -> dict[str, Any]:
     """Every case in ``names``: its JSON result, or ``{"error": traceback}``."""
     results: dict[str, Any] = {}

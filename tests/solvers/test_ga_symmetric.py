@@ -110,9 +110,10 @@ def test_alpha_lists_hold_nearly_every_optimal_edge(family):
     assert held >= near
 
 
-def _symmetric_step(c: np.ndarray) -> tuple[gk.Memetic, gk.MemeticWork]:
-    """ga's symmetric memetic step: lk on the alpha lists priced by the penalties, then the
-    or-opt / or-3opt / 2-opt search on the same lists by cost."""
+def _symmetric_step(c: np.ndarray, lk2: bool = True) -> tuple[gk.Memetic, gk.MemeticWork]:
+    """ga's symmetric memetic step: lk on the alpha lists (the 2-opt chains when ``lk2``,
+    else the reversal-free ones priced by the penalties), then the or-opt / or-3opt / 2-opt
+    search on the same lists by cost."""
     pi = held_karp_ascent(c, max_iter=100).penalties
     cand, _ = alpha_candidates(c, pi, 6)
     nbr = by_cost(c, cand)
@@ -122,13 +123,15 @@ def _symmetric_step(c: np.ndarray) -> tuple[gk.Memetic, gk.MemeticWork]:
     prices = -pi
     prices.flags.writeable = False
     chain = ChainSpace(c, prices, prices, cand, eps, 10)
-    return gk.Memetic(True, search, chain, 5, 3, True), gk.MemeticWork.empty(c.shape[0], 10)
+    work = gk.MemeticWork.empty(c.shape[0], 10, 10, cand.shape[1])
+    return gk.Memetic(True, search, chain, 5, 3, True, lk2, 10), work
 
 
+@pytest.mark.parametrize("lk2", [True, False])
 @pytest.mark.parametrize("family,seed", [("random_euclidean", 1), ("tsmat", 2), ("smat", 3)])
-def test_symmetric_lk_step_never_worsens_and_keeps_one_tour(family, seed):
+def test_symmetric_lk_step_never_worsens_and_keeps_one_tour(family, seed, lk2):
     c = np.ascontiguousarray(getattr(generators, family)(80, seed).costs, dtype=float)
-    m, w = _symmetric_step(c)
+    m, w = _symmetric_step(c, lk2)
     rng = np.random.default_rng(seed)
     state = np.array([12345 + seed], dtype=np.uint64)
     tour = np.zeros(80, dtype=np.int64)
@@ -150,6 +153,75 @@ def test_symmetric_lk_step_never_worsens_and_keeps_one_tour(family, seed):
         assert sorted(tour) == list(range(80))  # one Hamiltonian cycle
         assert after == pytest.approx(tour_cost(c, tour))
         assert after <= before + 1e-9
+
+
+def _lk2(c: np.ndarray, cand: np.ndarray, tour: np.ndarray, depth: int = 10) -> float:
+    """The 2-opt Lin-Kernighan chains on ``cand`` from every node of ``tour`` (in place);
+    their gain."""
+    from covtsp.solvers._lk2_kernels import Lk2Work, lk2_run
+
+    n = c.shape[0]
+    pos = np.empty(n, dtype=np.int64)
+    ls.fill_pos(tour, pos)
+    queue, inq, qs = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64)
+    ls.queue_nodes(tour.copy(), queue, inq, qs)
+    work = Lk2Work.empty(depth, cand.shape[1])
+    return lk2_run(c, cand, tour, pos, queue, inq, qs, work, depth, 5, 3, 1e-7)
+
+
+@pytest.mark.parametrize("family", ["smat", "tsmat", "random_euclidean"])
+def test_lk2_chains_gain_what_they_say_and_beat_two_opt_or_opt(family):
+    """The 2-opt based Lin-Kernighan chains keep one tour, their reported gain is the exact
+    cost change, and from the same random tours they end below the local optima of the
+    or-opt / or-3opt / 2-opt search on the same candidate lists (the reason ga uses them on
+    symmetric costs)."""
+    n = 150
+    c = np.ascontiguousarray(getattr(generators, family)(n, 7).costs, dtype=float)
+    cand, _ = alpha_candidates(c, held_karp_ascent(c, max_iter=100).penalties, 5)
+    moves = ls.OR_OPT | ls.OR_3OPT | ls.TWO_OPT
+    search = ls.SearchSpace(c, by_cost(c, cand), by_cost(c, cand), moves, 3, True, ls.move_eps(c))
+    work = gk.MemeticWork.empty(n, 1)
+    rng = np.random.default_rng(8)
+    lk2_total = ls_total = 0.0
+    for _ in range(6):
+        start = rng.permutation(n).astype(np.int64)
+        tour = start.copy()
+        gain = _lk2(c, cand, tour)
+        assert sorted(tour) == list(range(n))
+        assert tour_cost(c, start) - tour_cost(c, tour) == pytest.approx(gain)
+        lk2_total += tour_cost(c, tour)
+        succ = np.zeros(n, dtype=np.int64)
+        gk.tour_to_succ(start, succ)
+        ls_total += gk.improve_succ(search, succ, succ.copy(), True, work)
+    assert lk2_total < ls_total
+
+
+def test_symmetric_merging_takes_the_cheapest_of_both_reconnections():
+    """Two cycles joined with full neighbour lists: the change is the cheapest over every
+    pair of arcs of both reconnections, (a -> b1, b -> a1) and, walking one cycle
+    backwards, (a, b) + (a1, b1); the directed merge (asymmetric costs) only the first."""
+    rng = np.random.default_rng(3)
+    for trial in range(20):
+        n = int(rng.integers(6, 14))
+        c = _symmetric(rng, n, 1000)
+        cut = int(rng.integers(3, n - 2))
+        perm = rng.permutation(n)
+        succ = np.zeros(n, dtype=np.int64)
+        for part in (perm[:cut], perm[cut:]):
+            for i, v in enumerate(part):
+                succ[v] = part[(i + 1) % len(part)]
+        full = np.array([[j for j in np.argsort(c[i], kind="stable") if j != i] for i in range(n)])
+        u, v = perm[:cut], perm[cut:]
+        directed = min(c[a, succ[b]] + c[b, succ[a]] - c[a, succ[a]] - c[b, succ[b]] for a in u for b in v)
+        flipped = min(c[a, b] + c[succ[a], succ[b]] - c[a, succ[a]] - c[b, succ[b]] for a in u for b in v)
+        for sym, want in ((False, directed), (True, min(directed, flipped))):
+            s = succ.copy()
+            delta = gk.patch_cycles(c, s, full, full, gk.SubtourWork.empty(n), sym)
+            tour = np.zeros(n, dtype=np.int64)
+            gk.succ_to_tour(s, tour, 0)
+            assert sorted(tour) == list(range(n)), trial
+            assert delta == pytest.approx(want)
+            assert gk.succ_cost(c, s) == pytest.approx(gk.succ_cost(c, succ) + delta)
 
 
 def test_symmetric_runs_use_the_lk_step_and_are_deterministic():

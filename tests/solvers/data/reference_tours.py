@@ -11,7 +11,12 @@ symmetric path: alpha-nearness neighbour lists, the lk memetic step from n = 200
 other cases are unchanged. The three ga cases on euclid250 were re-recorded once more
 when the Held-Karp ascent changed (issue 17 item 2: the dense Prim's node order, the
 step schedule): the same bound with other penalties gives other alpha-nearness lists
-(costs 12317/12302/12330 -> 12312/12301/12324). After a deliberate change of the
+(costs 12317/12302/12330 -> 12312/12301/12324). Re-recorded again for issue 17's
+n = 1,000 table (ga on symmetric costs: the 2-opt Lin-Kernighan step, a population of 30
+with the lk step, EAX subtours merged walked backwards too): five symmetric ga cases
+changed (euclid12 / euclid60 / euclid250 lk: same costs, population 30 in the message;
+euclid250 or-opt 12312 -> 12316, population 20 12324 -> 12311), every other case is
+identical. After a deliberate change of the
 algorithms, re-record with ``python -m tests.solvers.data.reference_tours`` and say
 so in the commit.
 """
