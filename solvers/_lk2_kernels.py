@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from covtsp.solvers._local_search import pop_node, push_node
+from covtsp.solvers._local_search import pop_node, push_node, reverse_positions
 
 
 class Lk2Work(NamedTuple):
@@ -70,22 +70,6 @@ class Lk2Work(NamedTuple):
 
 
 @njit(cache=True)
-def _reverse(tour: np.ndarray, pos: np.ndarray, i: int, j: int) -> None:
-    """Reverse the cyclic tour positions i .. j (inclusive) in place."""
-    n = tour.shape[0]
-    length = (j - i) % n + 1
-    for s in range(length // 2):
-        a = (i + s) % n
-        b = (j - s) % n
-        u = tour[a]
-        v = tour[b]
-        tour[a] = v
-        tour[b] = u
-        pos[v] = a
-        pos[u] = b
-
-
-@njit(cache=True)
 def _two_opt_move(tour, pos, t1, t2, t3, t4, rev, depth) -> None:
     """Replace the edges (t1, t2), (t4, t3) by (t2, t3), (t4, t1), where t2 follows t1 and
     t3 follows t4 in one direction of the tour: reverse the path t2 .. t4 or, when that is
@@ -98,7 +82,7 @@ def _two_opt_move(tour, pos, t1, t2, t3, t4, rev, depth) -> None:
         i, j = pos[t4], pos[t2]
     if 2 * ((j - i) % n + 1) > n:
         i, j = (j + 1) % n, (i - 1) % n
-    _reverse(tour, pos, i, j)
+    reverse_positions(tour, pos, i, j)
     rev[depth, 0] = i
     rev[depth, 1] = j
 
@@ -194,11 +178,11 @@ def _chain(costs, cand, tour, pos, w: Lk2Work, t1, t2, max_depth, b1, b2, eps) -
         if best_depth > 0 or depth == 0:
             while depth > best_depth:
                 depth -= 1
-                _reverse(tour, pos, w.rev[depth, 0], w.rev[depth, 1])
+                reverse_positions(tour, pos, w.rev[depth, 0], w.rev[depth, 1])
             w.done[0] = best_depth
             return best if best_depth > 0 else 0.0
         depth -= 1
-        _reverse(tour, pos, w.rev[depth, 0], w.rev[depth, 1])
+        reverse_positions(tour, pos, w.rev[depth, 0], w.rev[depth, 1])
 
 
 @njit(cache=True)

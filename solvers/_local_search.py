@@ -203,8 +203,8 @@ def two_opt_delta_fast(costs, pos, x, x1, y, y1, sym, F, G):
 
 
 @njit(cache=True)
-def _reverse(tour: np.ndarray, pos: np.ndarray, i: int, j: int) -> None:
-    """Reverse the cyclic tour positions i .. j (inclusive) in place."""
+def reverse_positions(tour: np.ndarray, pos: np.ndarray, i: int, j: int) -> None:
+    """Reverse the cyclic tour positions i .. j (inclusive) in place (``pos`` kept the inverse)."""
     n = tour.shape[0]
     length = (j - i) % n + 1
     for s in range(length // 2):
@@ -428,9 +428,9 @@ def _apply_two_opt(
     length = (j - i) % n + 1
     if sp.sym and 2 * length > n:
         # same cost either way on symmetric costs: reverse the shorter side y1 .. x
-        _reverse(tour, pos, pos[y1], pos[x])
+        reverse_positions(tour, pos, pos[y1], pos[x])
     else:
-        _reverse(tour, pos, i, j)
+        reverse_positions(tour, pos, i, j)
     if not sp.sym:
         fill_prefix(sp.costs, tour, w.F, w.G)
 
