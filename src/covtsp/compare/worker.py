@@ -100,9 +100,14 @@ class _Worker:
         the first run that computes its own bound (none was handed in), so that the load is
         not charged to that run's deadline."""
         if not self.bounds_warm:
-            from covtsp.bounds import warmup
+            import numpy as np
 
-            warmup()
+            import covtsp
+            from covtsp.instance import Instance
+
+            # the tiny solve the warm-up made with a bound before: it loads what a run's own
+            # bound needs first, not every bound kernel (bounds.warmup runs 301-node ascents)
+            covtsp.solve(Instance("warmup", np.ones((4, 4)) - np.eye(4)), "greedy")
             self.bounds_warm = True
 
     def warm(self, solver: str) -> str:
