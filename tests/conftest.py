@@ -20,9 +20,10 @@ def optima() -> dict[str, float]:
 
 
 #: the warm-up part compiled in a second process while the controller compiles the rest: on a
-#: fresh checkout (empty numba cache) "bounds" takes about half of the whole warm-up (102 of 211 s,
-#: `warm_all(kernels_only=True)` at load 5 on 21 Dec 2026), so two processes halve its wall time
-SECOND_PROCESS_WARM = ("bounds",)
+#: fresh checkout (empty numba cache) ga's kernels are most of the whole warm-up (104 of 162 s, then
+#: bounds 38 s: `warm_all(kernels_only=True)` in one process, quiet machine, 21 Dec 2026, 21:45 UTC),
+#: and the child is not traced by coverage, so ga compiles there while the controller does the rest
+SECOND_PROCESS_WARM = ("solver ga",)
 
 
 def _warm_kernels() -> None:
