@@ -71,6 +71,17 @@ def start_watchdog(parent: int) -> threading.Thread:
     return t
 
 
+def _tiny_solve(bound: str) -> None:
+    """greedy on 4 nodes (the harness answers n <= 3 itself, without the solver and the
+    certification), with the bound ``bound``: loads what a run needs first."""
+    import numpy as np
+
+    import covtsp
+    from covtsp.instance import Instance
+
+    covtsp.solve(Instance("warmup", np.ones((4, 4)) - np.eye(4)), "greedy", bound=bound)
+
+
 class _Worker:
     def __init__(self, out: Connection) -> None:
         self.out = out
@@ -86,13 +97,7 @@ class _Worker:
         kernels (about 1 CPU s) would do it for nothing; a run that computes its own bound
         does so outside the solver's clock."""
         if not self.harness_warm:
-            import numpy as np
-
-            import covtsp
-            from covtsp.instance import Instance
-
-            # 4 nodes: the harness answers n <= 3 itself, without the solver and the certification
-            covtsp.solve(Instance("warmup", np.ones((4, 4)) - np.eye(4)), "greedy", bound="none")
+            _tiny_solve("none")
             self.harness_warm = True
 
     def warm_bounds(self) -> None:
@@ -100,14 +105,9 @@ class _Worker:
         the first run that computes its own bound (none was handed in), so that the load is
         not charged to that run's deadline."""
         if not self.bounds_warm:
-            import numpy as np
-
-            import covtsp
-            from covtsp.instance import Instance
-
-            # the tiny solve the warm-up made with a bound before: it loads what a run's own
-            # bound needs first, not every bound kernel (bounds.warmup runs 301-node ascents)
-            covtsp.solve(Instance("warmup", np.ones((4, 4)) - np.eye(4)), "greedy")
+            # what a run's own bound needs first, not every bound kernel (bounds.warmup's
+            # 301-node ascents made each fresh worker seconds slower under coverage)
+            _tiny_solve("auto")
             self.bounds_warm = True
 
     def warm(self, solver: str) -> str:
