@@ -26,25 +26,57 @@ def optima() -> dict[str, float]:
 SECOND_PROCESS_WARM = ("solver ga",)
 
 
-def _warm_kernels() -> None:
+def _warm_kernels() -> str:
     """Compile (or load) every kernel, in two processes at once: this one and a child for
     :data:`SECOND_PROCESS_WARM`. The child is not measured by coverage (compiling under a
-    tracer is slower; those lines run in the tests)."""
+    tracer is slower; those lines run in the tests). Returns a line for the report header:
+    the seconds each process took, by part."""
+    import json
     import os
     import subprocess
     import sys
+    import time
 
     from covtsp.warm import warm_all
 
     env = {k: v for k, v in os.environ.items() if not k.startswith("COVERAGE_")}
-    code = f"from covtsp.warm import warm_all; warm_all(kernels_only=True, only={SECOND_PROCESS_WARM!r})"
-    child = subprocess.Popen([sys.executable, "-c", code], env=env, stderr=subprocess.PIPE, text=True)
+    code = (
+        "import json; from covtsp.warm import warm_all; "
+        f"print(json.dumps(warm_all(kernels_only=True, only={SECOND_PROCESS_WARM!r})))"
+    )
+    t0 = time.perf_counter()
+    child = subprocess.Popen(
+        [sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     try:
-        warm_all(kernels_only=True, skip=SECOND_PROCESS_WARM)
+        here = warm_all(kernels_only=True, skip=SECOND_PROCESS_WARM)
+        t_here = time.perf_counter() - t0
     finally:
-        _, err = child.communicate()
+        out, err = child.communicate()
+    t_all = time.perf_counter() - t0
     if child.returncode != 0:
         raise pytest.UsageError(f"compiling the kernels {SECOND_PROCESS_WARM} failed:\n{err[-3000:]}")
+    there = json.loads(out.strip().splitlines()[-1])
+
+    def parts(seconds: dict[str, float]) -> str:
+        big = sorted(seconds.items(), key=lambda kv: -kv[1])[:3]
+        return ", ".join(f"{k} {v:.1f}" for k, v in big)
+
+    return (
+        f"numba kernels ready in {t_all:.1f} s: this process {t_here:.1f} s ({parts(here)}), "
+        f"child {sum(there.values()):.1f} s ({parts(there)})"
+    )
+
+
+#: the header line of :func:`_warm_kernels` (set by :func:`pytest_configure`)
+_WARM_REPORT: list[str] = []
+
+
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
+    """Say how long the kernels took to be ready (also under ``-q``): on a fresh checkout that
+    is the compile, the largest fixed cost of a test run."""
+    for line in _WARM_REPORT:
+        terminalreporter.write_line(line)
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -61,7 +93,7 @@ def pytest_configure(config: pytest.Config) -> None:
         return  # an xdist worker: the controller has warmed the cache already
     if config.option.collectonly:
         return
-    _warm_kernels()
+    _WARM_REPORT.append(_warm_kernels())
 
 
 #: the test groups that take longest (busy seconds on one worker, README command at 18:00 on

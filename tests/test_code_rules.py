@@ -35,10 +35,16 @@ def tree(path: Path) -> ast.Module:
     return ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
 
 
-def _type_checking_nodes(module: ast.Module) -> set[int]:
+@cache
+def nodes(path: Path) -> tuple[ast.AST, ...]:
+    """Every node of the module, walked once (the rules below all read this list)."""
+    return tuple(ast.walk(tree(path)))
+
+
+def _type_checking_nodes(path: Path) -> set[int]:
     """ids of the nodes inside ``if TYPE_CHECKING:`` blocks."""
     inside: set[int] = set()
-    for node in ast.walk(module):
+    for node in nodes(path):
         if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
             inside.update(id(n) for n in ast.walk(node))
     return inside
@@ -56,11 +62,10 @@ def _absolute(name: str, path: Path, node: ast.ImportFrom) -> str:
 def imported_modules(name: str) -> set[str]:
     """The package's modules that module ``name`` imports (at import or at call time)."""
     path = modules()[name]
-    module = tree(path)
-    skip = _type_checking_nodes(module)
+    skip = _type_checking_nodes(path)
     known = modules()
     out: set[str] = set()
-    for node in ast.walk(module):
+    for node in nodes(path):
         if id(node) in skip:
             continue
         if isinstance(node, ast.Import):
@@ -141,7 +146,7 @@ def test_no_import_cycles():
 def test_no_function_over_100_lines():
     long = []
     for name, path in modules().items():
-        for node in ast.walk(tree(path)):
+        for node in nodes(path):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 lines = (node.end_lineno or node.lineno) - node.lineno + 1
                 if lines > MAX_FUNCTION_LINES:
@@ -160,9 +165,8 @@ def test_no_private_name_is_used_outside_its_module():
     known = modules()
     used = []
     for name, path in known.items():
-        module = tree(path)
         aliases: dict[str, str] = {}  # local name -> package module it is bound to
-        for node in ast.walk(module):
+        for node in nodes(path):
             if isinstance(node, ast.ImportFrom):
                 base = _absolute(name, path, node)
                 for a in node.names:
@@ -175,7 +179,7 @@ def test_no_private_name_is_used_outside_its_module():
                 for a in node.names:
                     if a.asname and a.name in known:
                         aliases[a.asname] = a.name
-        for node in ast.walk(module):
+        for node in nodes(path):
             if (
                 isinstance(node, ast.Attribute)
                 and isinstance(node.value, ast.Name)
