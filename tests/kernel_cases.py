@@ -418,6 +418,24 @@ def ekf() -> dict[str, Any]:
     return out
 
 
+@case
+def ekf_history() -> dict[str, Any]:
+    from covtsp.slam._ekf_kernels import history_stats, pairwise_sum
+
+    rng = np.random.default_rng(15)
+    n = 3 + 2 * 140  # 140 landmarks: the tracked sum crosses numpy's 128-element block
+    B = rng.normal(size=(n, n)) * 0.1
+    P = B @ B.T + np.eye(n) * 1e-3
+    x = rng.uniform(-5, 5, n)
+    true_pose = x[:3] + rng.normal(size=3) * 0.1
+    tracked = np.arange(0, 140, 1, dtype=np.int64)
+    return {
+        "tracked": history_stats(P, x, true_pose, tracked, True),
+        "untracked": history_stats(P, x, true_pose, tracked[:0], False),
+        "sums": [pairwise_sum(rng.random(m)) for m in (0, 5, 8, 100, 129, 300, 1000)],
+    }
+
+
 # ---------------------------------------------------------------- the solvers' kernels
 # (solvers/_local_search.py, _lk_kernels.py, _ga_kernels.py, greedy_edge.py), through covtsp.solve
 

@@ -27,6 +27,7 @@ def _targets(kernels_only: bool) -> list[tuple[str, Callable[[], None]]]:
         ("assignment", assignment.warmup),
         ("bounds", bounds.warmup),
         ("planning.costs", costs.warmup),
+        ("slam", _warm_slam),
     ]
     names = [n for n in sorted(BUILTINS) if not (kernels_only and n in BACKEND_ONLY)]
     found += [(f"solver {name}", registry.get(name).warmup) for name in names]
@@ -45,6 +46,25 @@ def _warm_tsplib() -> None:
     rows = np.zeros((2, 2))
     if k.integral_for_text(rows):
         k.format_integer_rows(rows)
+
+
+def _warm_slam() -> None:
+    """The filter's kernels (a log's prediction steps and gated update) and the simulator's
+    per-step record, on the array types the filter hands them."""
+    import numpy as np
+
+    from covtsp.slam import _ekf_kernels as k
+
+    n = 5
+    P = np.eye(n)
+    x = np.array([[0.0], [0.0], [0.0], [3.0], [4.0]])[:, 0]  # the robot and one landmark, 5 m apart
+    steps = np.ones(2)
+    k.predict_steps(np.zeros(3), np.eye(3), 0.1, 0.1, np.zeros((2, 2)), steps, steps.copy(), np.empty((2, 6)))
+    slots = np.zeros(1, dtype=np.int64)
+    z = np.array([[5.0, 0.9]])
+    k.gated_update(x, P, slots, z, np.eye(2), 9.0, np.empty(1, dtype=np.bool_), np.empty(1))
+    k.history_stats(P, x, np.zeros(3), slots, True)
+    k.pairwise_sum(np.ones(200))
 
 
 def warm_all(

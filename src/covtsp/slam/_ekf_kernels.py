@@ -178,3 +178,124 @@ def _apply_update(
                 s += Gt[t, i] * Gt[t, j]
             P[i, j] -= s
     return True
+
+
+@njit(cache=True, nogil=True)
+def _block_sum(a: np.ndarray, lo: int, n: int) -> float:
+    """numpy's sum of ``a[lo:lo + n]`` for ``n <= 128``: a plain loop below 8, else eight
+    accumulators combined pairwise, then the rest."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    acc = a[lo : lo + 8].copy()
+    i = 8
+    whole = n - n % 8
+    while i < whole:
+        for j in range(8):
+            acc[j] += a[lo + i + j]
+        i += 8
+    res = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, nogil=True)
+def pairwise_sum(a: np.ndarray) -> float:
+    """``a.sum()`` in numpy's order, bit for bit (blocks of at most 128 summed by
+    :func:`_block_sum`; longer runs halved, at a multiple of 8, and the halves' sums added).
+    The halving runs on an explicit stack: numba's disk cache cannot load a recursive kernel."""
+    if a.size <= 128:
+        return _block_sum(a, 0, a.size)
+    todo = np.empty((192, 3), dtype=np.int64)  # (lo, n, both halves done); depth <= 64
+    vals = np.empty(96)
+    top = 1
+    todo[0, 0], todo[0, 1], todo[0, 2] = 0, a.size, 0
+    nv = 0
+    while top > 0:
+        top -= 1
+        lo, n, done = todo[top, 0], todo[top, 1], todo[top, 2]
+        if n <= 128:
+            vals[nv] = _block_sum(a, lo, n)
+            nv += 1
+        elif done:
+            vals[nv - 2] = vals[nv - 2] + vals[nv - 1]
+            nv -= 1
+        else:
+            half = n // 2
+            half -= half % 8
+            todo[top, 0], todo[top, 1], todo[top, 2] = lo, n, 1
+            todo[top + 1, 0], todo[top + 1, 1], todo[top + 1, 2] = lo + half, n - half, 0
+            todo[top + 2, 0], todo[top + 2, 1], todo[top + 2, 2] = lo, half, 0
+            top += 3
+    return vals[0]
+
+
+@njit(cache=True, nogil=True)
+def _nees(P: np.ndarray, e: np.ndarray) -> float:
+    """``e^T P[:3, :3]^-1 e`` by Gaussian elimination with partial pivoting (NaN when singular)."""
+    m = np.empty((3, 4))
+    for i in range(3):
+        for j in range(3):
+            m[i, j] = P[i, j]
+        m[i, 3] = e[i]
+    for k in range(3):
+        p = k
+        for i in range(k + 1, 3):
+            if abs(m[i, k]) > abs(m[p, k]):
+                p = i
+        if m[p, k] == 0.0:
+            return math.nan
+        if p != k:
+            for j in range(4):
+                m[k, j], m[p, j] = m[p, j], m[k, j]
+        for i in range(k + 1, 3):
+            f = m[i, k] / m[k, k]
+            for j in range(k, 4):
+                m[i, j] -= f * m[k, j]
+    sol = np.empty(3)
+    for i in range(2, -1, -1):
+        s = m[i, 3]
+        for j in range(i + 1, 3):
+            s -= m[i, j] * sol[j]
+        sol[i] = s / m[i, i]
+    return e[0] * sol[0] + e[1] * sol[1] + e[2] * sol[2]
+
+
+@njit(cache=True, nogil=True)
+def history_stats(
+    P: np.ndarray, x: np.ndarray, true_pose: np.ndarray, tracked: np.ndarray, with_tracked: bool
+) -> tuple[float, float, float, float, float]:
+    """The covariance figures of one :class:`~covtsp.slam.simulate.History` row: robot trace,
+    robot position trace, the largest landmark trace, the trace sum of the ``tracked`` landmark
+    slots (NaN without ``with_tracked``) and the robot NEES (NaN while ``P[0, 0] <= 0``). The
+    sums are numpy's, in its order (``x``: the filter's mean, flat)."""
+    n_lm = (P.shape[0] - 3) // 2
+    robot = (P[0, 0] + P[1, 1]) + P[2, 2]
+    pos = P[0, 0] + P[1, 1]
+    largest = 0.0
+    for k in range(n_lm):
+        t = P[3 + 2 * k, 3 + 2 * k] + P[4 + 2 * k, 4 + 2 * k]
+        if math.isnan(t):  # numpy's max propagates NaN
+            largest = t
+            break
+        if k == 0 or t > largest:
+            largest = t
+    total = math.nan
+    if with_tracked:
+        picked = np.empty(tracked.size)
+        for i in range(tracked.size):
+            k = tracked[i]
+            picked[i] = P[3 + 2 * k, 3 + 2 * k] + P[4 + 2 * k, 4 + 2 * k]
+        total = pairwise_sum(picked)
+    nees = math.nan
+    if P[0, 0] > 0.0:
+        e = np.empty(3)
+        for i in range(3):
+            e[i] = x[i] - true_pose[i]
+        e[2] = (e[2] + math.pi) % (2.0 * math.pi) - math.pi
+        nees = _nees(P, e)
+    return robot, pos, largest, total, nees

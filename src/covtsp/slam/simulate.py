@@ -31,6 +31,9 @@ from covtsp.slam.state import SlamState
 if TYPE_CHECKING:
     from covtsp.slam.logs import Log
 
+#: the tracked slots of a simulator that tracks none (:func:`~covtsp.slam._ekf_kernels.history_stats`)
+_NO_SLOTS = np.zeros(0, dtype=np.int64)
+
 HISTORY_COLUMNS = (
     "step",
     "phase",
@@ -269,28 +272,24 @@ class Simulator:
 
     # ----------------------------------------------------------------- records
     def _row(self) -> tuple[float, ...]:
+        from covtsp.slam._ekf_kernels import history_stats
+
         ekf = self.ekf
         x = ekf.x
-        P = ekf.P
-        d = np.diagonal(P)
-        lm = d[3:].reshape(-1, 2).sum(axis=1)
-        tracked = float(lm[self.tracked].sum()) if self.tracked is not None else float("nan")
-        e = x[:3] - self.true_pose
-        e[2] = wrap_angle(e[2])
-        try:
-            nees = float(e @ np.linalg.solve(P[:3, :3], e)) if d[0] > 0 else float("nan")
-        except np.linalg.LinAlgError:
-            nees = float("nan")
+        tracked = self.tracked if self.tracked is not None else _NO_SLOTS
+        robot, pos, largest, total, nees = history_stats(
+            ekf.P, x, self.true_pose, tracked, self.tracked is not None
+        )
         return (
             self.step,
             self.phase,
             *self.true_pose,
             *x[:3],
-            float(d[:3].sum()),
-            float(d[:2].sum()),
+            robot,
+            pos,
             ekf.n_landmarks,
-            float(lm.max()) if lm.size else 0.0,
-            tracked,
+            largest,
+            total,
             nees,
         )
 
