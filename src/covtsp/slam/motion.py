@@ -87,7 +87,7 @@ class WaypointController:
         """Control ``(v, omega)`` that steers ``pose`` toward ``target``."""
         dx, dy = float(target[0] - pose[0]), float(target[1] - pose[1])
         err = wrap_angle(np.arctan2(dy, dx) - float(pose[2]))
-        w = float(np.clip(self.gain * err, -self.max_turn_rate, self.max_turn_rate))
+        w = min(max(float(self.gain * err), -self.max_turn_rate), self.max_turn_rate)  # np.clip's value
         # slow down while facing away (turn on the spot at 90 degrees or more): a robot
         # driving at full speed could orbit a target inside its turning circle forever
         v = self.speed * max(0.0, float(np.cos(err)))
