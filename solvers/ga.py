@@ -9,7 +9,8 @@ cheaper (selection by local replacement; the best member is only ever replaced
 by a cheaper tour, i.e. elitism). When a whole generation improves nothing the
 population has converged: every member but the best is mutated by a random
 double bridge (a reversal-free 4-opt kick) followed by local search, which
-restores diversity around good tours.
+restores diversity around good tours. After a long stall the population is rebuilt (above
+2,000 nodes around the best member, which it keeps).
 
 The memetic step (and the search that builds the initial population) is by default,
 from n = 200 on, the variable-depth reversal-free search of :mod:`covtsp.solvers.lk`:
@@ -17,9 +18,11 @@ on asymmetric costs on the arcs of smallest assignment reduced cost (the initial
 are then the patched optimal assignment with random double bridges); on symmetric costs
 on the alpha-nearest neighbours of the 1-tree (:mod:`covtsp.solvers._candidates`): up to
 2,000 nodes the Lin-Kernighan chains of 2-opt moves (:mod:`covtsp.solvers._lk2_kernels`),
-beyond them the reversal-free chains priced by the Held-Karp penalties, each tour it
-leaves polished by the or-opt / or-3opt / 2-opt search; the population is then small
-(30 members: each child's step is dear, and more generations win). EAX's subtours are
+up to 5,000 nodes those in the generations and the reversal-free chains priced by the
+Held-Karp penalties for the initial tours, beyond them the reversal-free chains alone,
+each tour it leaves polished by the or-opt / or-3opt / 2-opt search; the population is
+then small (30 members, 50 from 2,001 to 5,000 nodes: each child's step is dear, and more
+generations win). EAX's subtours are
 merged by 2-arc exchanges, on symmetric costs also with one subtour walked backwards.
 Below n = 200 the step is or-opt + or-3opt (+ 2-opt on symmetric costs);
 ``memetic="or-opt"`` / ``"lk"`` choose one whatever the instance. On symmetric costs the
@@ -74,10 +77,29 @@ SYM_LK = True
 #: +0.25-0.38 % against +0.60-0.66 %), not above 2,000 nodes, where the reversal-free
 #: chains stay
 LK2_UP_TO = 2000
+#: above LK2_UP_TO and up to this many nodes ``sym_move="auto"`` uses the 2-opt chains in
+#: the generations too: a reversal of the shorter side is at most n / 2 = 2,500 entries,
+#: cheap beside the offspring's own O(n) conversions (fnl4461, 60 s, one core, seed 1:
+#: +0.36 % over the optimum against +0.49 % with the reversal-free chains); the initial
+#: tours (and the rebuilt ones of a restart) still take the reversal-free chains, five
+#: times cheaper from a nearest-neighbour tour (0.04 s against 0.2 s per member). Not at
+#: usa13509 (n = 13,509, reversals of up to 6,750 entries: not measured)
+LK2_BIG_UP_TO = 5000
 #: population of the lk step on symmetric costs (at most; n = 1,000 at 25 CPU s, tsmat
 #: instance seeds 1 / 2: 100 members +0.81 / +0.45 % over the bound, 50: +0.44 / +0.25 %,
 #: 30: +0.38 / +0.25 %, 20: +0.23 / +0.36 %; smat 100: +4.7 %, 30: +3.3 %, 20: +3.0 %)
 SYM_LK_POPULATION = 30
+#: the same between LK2_UP_TO and LK2_BIG_UP_TO nodes (fnl4461, 60 s, one core each,
+#: 2-opt chains, restarts keeping the best: seed 2 50 members +0.27 %, 30: +0.35 %; seed 3
+#: 50: +0.31 %, 30: +0.27 %, a wash; 30 members converge after 15-30 s of the 60, 50 keep
+#: gaining until 55-58 s)
+SYM_LK_POPULATION_BIG = 50
+#: ``restart_keeps_best=None`` keeps the best member in a rebuilt population above this
+#: many nodes: there a population converges long before the limit (fnl4461, 30 members,
+#: 60 s: the last gain at 14.6 s, then 10 restarts whose independent populations never
+#: came near the best tour kept aside), while a rebuilt population around the best tour
+#: brings it fresh edges (seed 1: +0.28 % against +0.36 %)
+KEEP_BEST_ABOVE = 2000
 #: ga's own Held-Karp ascent for the alpha-nearness candidates (when the harness's bound
 #: brings no penalties): this share of the time limit, at most this many seconds; without a
 #: time limit this many iterations
@@ -133,7 +155,7 @@ class GeneticAlgorithm:
         #: symmetric costs, the lk step's chains: "2opt" Lin-Kernighan chains of 2-opt moves
         #: (paths reversed, :mod:`covtsp.solvers._lk2_kernels`), "or" the reversal-free
         #: chains of the asymmetric lk priced by the Held-Karp penalties; "auto": "2opt" up
-        #: to LK2_UP_TO nodes, else "or"
+        #: to LK2_UP_TO nodes (and in the generations up to LK2_BIG_UP_TO), else "or"
         sym_move: Literal["auto", "2opt", "or"] = "auto"
         #: longest "2opt" chain (steps)
         lk2_depth: int = 10
@@ -147,8 +169,9 @@ class GeneticAlgorithm:
         #: rebuild every member but the best after this many generations without a better
         #: best tour (0: never)
         restart_generations: int = 100
-        #: the rebuilt population keeps the best member
-        restart_keeps_best: bool = False
+        #: the rebuilt population keeps the best member (None: automatic, above
+        #: KEEP_BEST_ABOVE nodes)
+        restart_keeps_best: bool | None = None
 
         def __post_init__(self) -> None:
             if self.population != 0 and self.population < 2:
@@ -236,7 +259,10 @@ class _Run:
         self.state = np.array([ctx.rng.integers(1, 2**63 - 1)], dtype=np.uint64)
         #: the memetic step of the generations, and of the initial tours (2-opt always)
         self.step, self.bound, ap_cols = _memetic_step(ctx, search, self.use_lk, self.sym_lists)
-        self.init_step = self.step._replace(search=search._replace(moves=moves | ls.TWO_OPT))
+        self.init_step = self.step._replace(
+            search=search._replace(moves=moves | ls.TWO_OPT),
+            lk2=self.step.lk2 and (params.sym_move == "2opt" or n <= LK2_UP_TO),
+        )
         self.eax = gk.EaxWork.empty(n)
         self.work = gk.MemeticWork.empty(
             n, self.step.chain.max_depth, self.step.lk2_depth, self.step.chain.cand.shape[1]
@@ -244,6 +270,8 @@ class _Run:
         self.tour = np.zeros(n, dtype=np.int64)
         self.visited = np.zeros(n, dtype=np.bool_)
         size = params.population or _auto_population(n, self.use_lk, sym)
+        keep = params.restart_keeps_best
+        self.keeps_best = n > KEEP_BEST_ABOVE if keep is None else keep
         self.pop = gk.Population(np.zeros((size, n), dtype=np.int64), np.zeros(size))
         self.patched = None
         if (
@@ -368,12 +396,13 @@ class _Run:
 
     def restart(self, keep: int) -> None:
         """Converged for long: start an independent population (the best tour so far is kept
-        aside, not in the population, so it cannot take over the new one again; with
-        ``restart_keeps_best`` member ``keep`` stays)."""
+        aside, not in the population, so it cannot take over the new one again; when
+        ``restart_keeps_best`` (by default above KEEP_BEST_ABOVE nodes) member ``keep``
+        stays)."""
         for j in range(len(self.pop.cost)):
             if self.timed and time.perf_counter() >= self.deadline:
                 break  # the members not rebuilt stay as they were
-            if j != keep or not self.params.restart_keeps_best:
+            if j != keep or not self.keeps_best:
                 self.fresh(j)
         self.restarts += 1
         self.last_restart = self.gen
@@ -458,7 +487,7 @@ def _memetic_step(
     if use_lk and sym_lists is not None:
         prices = _read_only(-sym_lists.penalties)
         chain = ChainSpace(costs, prices, prices, sym_lists.by_alpha, search.eps, params.lk_depth)
-        lk2 = params.sym_move == "2opt" or (params.sym_move == "auto" and costs.shape[0] <= LK2_UP_TO)
+        lk2 = params.sym_move == "2opt" or (params.sym_move == "auto" and costs.shape[0] <= LK2_BIG_UP_TO)
         memetic = gk.Memetic(True, search, chain, 5, 3, params.lk_polish, lk2, params.lk2_depth)
         return memetic, bound, None
     if use_lk:
@@ -515,7 +544,7 @@ def _auto_population(n: int, lk: bool = False, sym: bool = False) -> int:
     # machine with another of ours). On symmetric costs the lk step (2-opt chains up to
     # LK2_UP_TO nodes) is dear per child and a small population wins: SYM_LK_POPULATION
     if lk and sym:
-        return SYM_LK_POPULATION
+        return SYM_LK_POPULATION_BIG if LK2_UP_TO < n <= LK2_BIG_UP_TO else SYM_LK_POPULATION
     if lk and n > 1000:
         return max(30, 100_000 // n)
     return 100
