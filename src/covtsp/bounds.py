@@ -23,6 +23,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from covtsp.instance import read_only
+
 if TYPE_CHECKING:
     from covtsp.assignment import AssignmentResult
     from covtsp.instance import Instance
@@ -164,7 +166,7 @@ def _check_matrix(costs: np.ndarray, what: str, k: int) -> tuple[np.ndarray, np.
     integral (one pass, no temporaries); refuses non-finite costs."""
     from covtsp import _held_karp_kernels as kern
 
-    c = np.ascontiguousarray(costs, dtype=np.float64)
+    c = read_only(np.ascontiguousarray(costs, dtype=np.float64))
     n = c.shape[0]
     if c.ndim != 2 or c.shape[1] != n or n < 3:
         raise ValueError(f"{what} needs a square matrix with n >= 3, got shape {c.shape}")
@@ -260,7 +262,7 @@ def held_karp_ascent(
     n = costs.shape[0] if getattr(costs, "ndim", 0) == 2 else 0
     iters = _MAX_ITER if max_iter is None else max(1, int(max_iter))
     if coords is not None and n > _DENSE_MAX_N:
-        c = np.ascontiguousarray(costs, dtype=np.float64)
+        c = read_only(np.ascontiguousarray(costs, dtype=np.float64))
         if c.shape != (n, n) or np.shape(coords) != (n, 2):
             raise ValueError(f"held_karp_bound needs a square matrix and n x 2 coords, got {c.shape}")
         nbr = _coordinate_candidates(np.asarray(coords, dtype=np.float64))
@@ -545,7 +547,7 @@ def _atsp_upper_estimate(c: np.ndarray, nbr: np.ndarray) -> float:
     n = c.shape[0]
     tour = k.nn_tour_candidates(c, nbr, 0)
     preds = np.empty_like(nbr)
-    k.scan(np.ascontiguousarray(c.T), preds)
+    k.scan(read_only(np.ascontiguousarray(c.T)), preds)
     search = ls.LocalSearch(c, nbr.shape[1], ls.TWO_OPT | ls.OR_OPT, neighbours=(nbr, preds))
     tour = search.run(tour, max_moves=5 * n)[0]
     return float(k.tour_length(c, tour))
@@ -599,7 +601,7 @@ def atsp_held_karp(
         # fit: the assignment bound is all the budget allows
         return Ascent(ap.value, -ap.u, 0, time.perf_counter() - clock.t0, True, in_penalties=-ap.v)
     upper = _atsp_upper_estimate(c, nbr)
-    ct = np.ascontiguousarray(c.T)
+    ct = read_only(np.ascontiguousarray(c.T))
     a = -np.asarray(ap.u, dtype=np.float64)
     b = -np.asarray(ap.v, dtype=np.float64)
     iters = _MAX_ITER if max_iter is None else max(1, int(max_iter))
@@ -716,7 +718,7 @@ def _atsp_candidates(ct: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.n
 
     n = ct.shape[0]
     ptr, tails = ak.in_candidates(ct, a, _ATSP_CANDIDATES)
-    optr, heads = ak.in_candidates(np.ascontiguousarray(ct.T), b, _ATSP_CANDIDATES)
+    optr, heads = ak.in_candidates(read_only(np.ascontiguousarray(ct.T)), b, _ATSP_CANDIDATES)
     into = np.repeat(np.arange(n), np.diff(ptr)) * n + tails
     out_of = heads * n + np.repeat(np.arange(n), np.diff(optr))
     keys = np.unique(np.concatenate([into, out_of]))

@@ -12,6 +12,19 @@ import numpy as np
 
 from covtsp.errors import InstanceError, shorten
 
+
+def read_only(a: np.ndarray) -> np.ndarray:
+    """``a`` as a read-only array: itself when it is one, else a read-only view (no copy). The
+    kernels read every matrix read-only, as an Instance's is: numba compiles a kernel once per
+    array type, and a writable twin of a read-only array is a type of its own (a second compile
+    of the same code)."""
+    if not a.flags.writeable:
+        return a
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
+
 #: Each sum of up to ``2 n`` costs must stay finite: a tour sums n arcs, and the
 #: solvers and bounds form sums and differences of such sums (a 2-opt delta, the
 #: cost of two tours compared, the assignment duals).
