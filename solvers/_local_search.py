@@ -35,6 +35,8 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numba import njit
 
+from covtsp.instance import read_only
+
 if TYPE_CHECKING:
     from covtsp.instance import Instance
     from covtsp.solver import Budget, SolverOutput
@@ -610,7 +612,8 @@ class LocalSearch:
         max_segment: int = 3,
         neighbours: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
-        self.costs = np.ascontiguousarray(costs, dtype=np.float64)
+        # read-only, as an Instance's matrix: the kernels are compiled for that array type only
+        self.costs = read_only(np.ascontiguousarray(costs, dtype=np.float64))
         n = self.costs.shape[0]
         self.n = n
         self.sym = bool(np.array_equal(self.costs, self.costs.T))
@@ -664,15 +667,15 @@ class LocalSearch:
 
 
 def warmup() -> None:
-    """Compile every kernel on tiny symmetric and asymmetric instances (writable and read-only)."""
+    """Compile every kernel on tiny symmetric and asymmetric instances (read-only matrices, as
+    an Instance's and :class:`LocalSearch`'s are: numba compiles a writable twin apart)."""
     rng = np.random.default_rng(0)
-    for sym, writeable in ((True, True), (False, True), (True, False), (False, False)):
+    for sym in (True, False):
         c = rng.random((8, 8))
         if sym:
             c = c + c.T
         np.fill_diagonal(c, 0.0)
-        # Instance.costs is read-only, which numba compiles as a type of its own
-        c.flags.writeable = writeable
+        c = read_only(c)
         ls = LocalSearch(c, 5, TWO_OPT | OR_OPT | OR_3OPT)
         ls.run(np.arange(8))
         t = np.arange(8)
