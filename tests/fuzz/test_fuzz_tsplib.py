@@ -23,8 +23,8 @@ from tests.fuzz.runner import FuzzRunner, findings
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="the fuzz worker needs POSIX")
 
-#: examples of the default run, and of the long one (``-m long``, CI)
-EXAMPLES = 100
+#: examples of the default run (quick: ~0.35 s each), and of the long one (``-m long``, CI)
+EXAMPLES = 50
 LONG_EXAMPLES = 400
 
 
