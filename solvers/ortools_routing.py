@@ -20,7 +20,7 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from covtsp.solver import Capabilities, SolveContext, SolverOutput, Status, StopReason
+from covtsp.solver import Budget, Capabilities, SolveContext, SolverOutput, Status, StopReason
 from covtsp.solvers._scaling import DEFAULT_MAX_VALUE, MAX_VALUE_LIMIT
 
 FirstSolution = Literal[
@@ -57,13 +57,11 @@ MAX_TOUR_SUM = 2**62
 
 
 #: what a run holds beyond the instance's matrix (:attr:`Capabilities.matrix_copies`):
-#: the row lists (a pointer a cell) and OR-Tools' int64 copy, alive together during
-#: RegisterTransitMatrix
-MATRIX_COPIES = 2.0
-#: the Python int objects of the scaled costs are shared per value through a table of
-#: ``top + 1`` entries when ``top`` (the largest scaled arc) is at most this; above,
-#: every cell gets its own int (28 bytes more a cell)
-SHARED_INTS_MAX = 1 << 22
+#: OR-Tools' int64 copy of the scaled matrix (its rows reach it one at a time, see
+#: :func:`register_transit_matrix`) and the search's own tables, which grow with the run
+#: (measured with ``/usr/bin/time -v`` over 10 s runs, beyond the matrix and the
+#: interpreter: 1.16 x at n = 13,509, 1.55 x at n = 4,461; benchmarks/README.md)
+MATRIX_COPIES = 1.5
 _BLOCK = 1 << 20  # entries per block of the scans below: bounds their temporaries
 
 
@@ -80,11 +78,9 @@ class ORToolsRouting:
         uses_initial_tour=True,
         summary="OR-Tools routing, PATH_CHEAPEST_ARC + GUIDED_LOCAL_SEARCH by default "
         "(deterministic, no seed)",
-        # measured on usa13509 (benchmarks/README.md, "Big TSPLIB files"): RegisterTransitMatrix
-        # takes a list of lists of Python ints and keeps an int64 copy
+        # measured on usa13509 and fnl4461 (benchmarks/README.md, "Big TSPLIB files")
         matrix_copies=MATRIX_COPIES,
-        matrix_copies_reason="the Python lists OR-Tools reads the scaled costs from (8 bytes a "
-        "cell, the ints shared per value) and OR-Tools' own int64 copy",
+        matrix_copies_reason="OR-Tools' own int64 copy of the scaled costs and its search's tables",
     )
 
     @dataclass(frozen=True)
@@ -113,7 +109,7 @@ class ORToolsRouting:
     def solve(self, ctx: SolveContext) -> SolverOutput:
         instance, budget, initial_tour = ctx.instance, ctx.budget, ctx.initial_tour
         params: ORToolsRouting.Params = ctx.params
-        from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+        from ortools.constraint_solver import pywrapcp
 
         n = instance.n
         start = instance.start
@@ -128,23 +124,13 @@ class ORToolsRouting:
             )
         manager = pywrapcp.RoutingIndexManager(n, 1, start)
         routing = pywrapcp.RoutingModel(manager)
-        rows = transit_rows(instance.costs, scaled)
-        transit = routing.RegisterTransitMatrix(rows)
-        del rows  # OR-Tools holds its own int64 copy now: the lists' memory is free for the search
-        routing.SetArcCostEvaluatorOfAllVehicles(transit)
-
-        search = pywrapcp.DefaultRoutingSearchParameters()
-        search.first_solution_strategy = getattr(
-            routing_enums_pb2.FirstSolutionStrategy, params.first_solution
-        )
-        search.local_search_metaheuristic = getattr(
-            routing_enums_pb2.LocalSearchMetaheuristic, params.metaheuristic
-        )
-        if budget.max_iterations is not None:
-            search.solution_limit = int(budget.max_iterations)
-        if budget.time_limit is not None:
-            ms = int(1000 * max(0.001, budget.remaining() - _READOUT_MARGIN_S))
-            search.time_limit.FromMilliseconds(max(1, ms))
+        routing.SetArcCostEvaluatorOfAllVehicles(register_transit_matrix(routing, instance.costs, scaled))
+        search = _search_parameters(params, budget)
+        routing.CloseModelWithParameters(search)
+        check_registered(routing, manager, instance.costs, scaled)
+        setup_s = budget.elapsed()
+        if budget.time_limit is not None:  # the search gets what the setup left
+            search.time_limit.FromMilliseconds(max(1, int(1000 * (budget.remaining() - _READOUT_MARGIN_S))))
 
         history: list[tuple[float, float]] = []
 
@@ -166,12 +152,13 @@ class ORToolsRouting:
             solution = routing.SolveWithParameters(search)
 
         status_name = _status_name(routing)
+        timing = _timing_note(setup_s, history, budget.elapsed(), budget.time_limit)
         if solution is None:
             return SolverOutput(
                 tour=None,
                 status=Status.NO_SOLUTION,
                 stop_reason=StopReason.TIME_LIMIT if budget.time_up() else StopReason.ERROR,
-                message=f"OR-Tools routing found no solution ({status_name})",
+                message=f"OR-Tools routing found no solution ({status_name}); {timing}",
             )
         tour = []
         index = routing.Start(0)
@@ -190,13 +177,48 @@ class ORToolsRouting:
             stop_reason=stop,
             iterations=len(history),
             history=history,
-            message=f"OR-Tools {status_name}; scale factor {scaled.factor:g}; deterministic (seed unused)",
+            message=f"OR-Tools {status_name}; scale factor {scaled.factor:g}; deterministic (seed unused); "
+            + timing,
         )
+
+
+def _search_parameters(params: ORToolsRouting.Params, budget: Budget) -> object:
+    """OR-Tools' search parameters for ``params`` and the budget's iteration limit (the time
+    limit is set once the model is built: the search gets what is left of it)."""
+    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+
+    search = pywrapcp.DefaultRoutingSearchParameters()
+    search.first_solution_strategy = getattr(routing_enums_pb2.FirstSolutionStrategy, params.first_solution)
+    search.local_search_metaheuristic = getattr(
+        routing_enums_pb2.LocalSearchMetaheuristic, params.metaheuristic
+    )
+    if budget.max_iterations is not None:
+        search.solution_limit = int(budget.max_iterations)
+    return search
+
+
+def _timing_note(
+    setup_s: float, history: list[tuple[float, float]], total_s: float, limit: float | None
+) -> str:
+    """Where the run's time went, for the result's message: building the model (the cost
+    matrix handed to OR-Tools), OR-Tools' first tour, and an overrun of the time limit."""
+    first = history[0][0] if history else None
+    tour = "no tour" if first is None else f"first tour at {first:.2f} s"
+    note = f"model built in {setup_s:.2f} s, {tour}"
+    if limit is not None and total_s > limit + 1.0:
+        if setup_s >= limit:
+            why = "building the model took longer than the limit"
+        elif first is None or first > limit:
+            why = "OR-Tools' first-solution heuristic does not stop at the limit"
+        else:
+            why = "OR-Tools stopped late"
+        note += f"; {total_s:.1f} s in all, past the {limit:g} s limit: {why}"
+    return note
 
 
 @dataclass(frozen=True)
 class TransitScaling:
-    """How :func:`transit_rows` scales a matrix: ``rint((c - shift) * factor)`` off the
+    """How :func:`transit_row` scales a matrix: ``rint((c - shift) * factor)`` off the
     diagonal, 0 on it; the same numbers as :func:`covtsp.solvers._scaling.scale_costs`
     (its rule for ``factor`` and ``shift``), found without its n x n temporaries."""
 
@@ -219,20 +241,33 @@ def _off_diagonal(block: np.ndarray, lo: int, fill: float) -> np.ndarray:
     return out
 
 
+def _off_diagonal_rows(costs: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """A copy of rows ``lo..hi-1`` with each diagonal cell replaced by the next cell of its
+    row: an off-diagonal value, so the off-diagonal cells' min, max and integrality stay."""
+    out = np.array(costs[lo:hi], dtype=np.float64)
+    r = np.arange(hi - lo)
+    out[r, lo + r] = out[r, (lo + r + 1) % costs.shape[0]]
+    return out
+
+
 def transit_scaling(costs: np.ndarray, max_value: int) -> TransitScaling:
-    """:func:`~covtsp.solvers._scaling.scale_costs`' factor and shift for ``costs``, by
-    passes over blocks of rows (no n x n temporary; at n = 13,509 its temporaries were
-    several copies of the 1.46 GB matrix)."""
-    n = costs.shape[0]
-    blocks = _row_blocks(n)
-    low = min(float(_off_diagonal(costs[lo:hi], lo, np.inf).min()) for lo, hi in blocks) if n > 1 else 0.0
+    """:func:`~covtsp.solvers._scaling.scale_costs`' factor and shift for ``costs``, by one
+    pass over blocks of rows (a second one for integrality when arcs are negative); no
+    n x n temporary (at n = 13,509 scale_costs' were several copies of the 1.46 GB matrix)."""
+    blocks = _row_blocks(costs.shape[0])
+    low, high, integral = np.inf, -np.inf, True
+    for lo, hi in blocks:
+        block = _off_diagonal_rows(costs, lo, hi)
+        low, high = min(low, float(block.min())), max(high, float(block.max()))
+        integral = integral and bool(np.array_equal(block, np.round(block)))
     shift = min(0.0, low)
-    top, integral = 0.0, True
     with np.errstate(over="ignore"):
-        for lo, hi in blocks:
-            shifted = _off_diagonal(costs[lo:hi], lo, shift) - shift
-            top = max(top, float(shifted.max()))
-            integral = integral and bool(np.array_equal(shifted, np.round(shifted)))
+        top = max(0.0, high - shift)  # = the largest shifted arc: x - shift is monotonic in x
+        if shift != 0.0:  # x - shift may be integral when x is not, and the other way round
+            integral = all(
+                np.array_equal(shifted, np.round(shifted))
+                for shifted in (_off_diagonal(costs[lo:hi], lo, shift) - shift for lo, hi in blocks)
+            )
     if not np.isfinite(top):
         raise ValueError("cost range too large to scale to integers (max - min arc overflows)")
     factor = 1.0
@@ -244,25 +279,87 @@ def transit_scaling(costs: np.ndarray, max_value: int) -> TransitScaling:
     return TransitScaling(float(factor), shift, float(np.rint(top * factor)))
 
 
-def transit_rows(costs: np.ndarray, scaling: TransitScaling) -> list[list[int]]:
-    """The scaled costs as the list of lists of Python ints ``RegisterTransitMatrix`` takes
-    (it refuses numpy arrays and lazy sequences), built row by row from the float matrix.
-
-    The ints are shared per value (a table of ``top + 1`` int objects, when ``top <=``
-    :data:`SHARED_INTS_MAX`), so the lists cost a pointer a cell, not a pointer and a
-    28-byte int: at n = 13,509, 1.46 GB instead of 6.6 GB."""
-    n = costs.shape[0]
-    table = None
-    if scaling.top <= SHARED_INTS_MAX:
-        table = np.empty(int(scaling.top) + 1, dtype=object)
-        table[:] = range(int(scaling.top) + 1)
-    rows: list[list[int]] = []
+def transit_row(costs: np.ndarray, scaling: TransitScaling, i: int) -> np.ndarray:
+    """Row ``i`` of the scaled integer matrix (int64, 0 on the diagonal)."""
     with np.errstate(over="ignore"):
-        for i in range(n):
-            ints = np.rint((costs[i] - scaling.shift) * scaling.factor).astype(np.int64)
-            ints[i] = 0
-            rows.append(table[ints].tolist() if table is not None else ints.tolist())
-    return rows
+        ints = np.rint((costs[i] - scaling.shift) * scaling.factor).astype(np.int64)
+    ints[i] = 0
+    return ints
+
+
+class _RowFeeder:
+    """The first cell of the one row list that ``RegisterTransitMatrix`` is handed ``n`` times.
+
+    OR-Tools' SWIG typemap for ``vector<vector<int64_t>>`` (ortools/util/python/vector.swig,
+    the by-value ``PY_LIST_LIST_INPUT_TYPEMAP``) wants a real list of real lists and reads
+    them with ``PyList_GetItem``: no lazy sequence, iterator or numpy array gets through.
+    It converts row by row, cell by cell in order, each cell with ``PyLong_AsLong``, which
+    calls ``__index__`` on an object that is not an int. So the outer list holds the same
+    row list ``n`` times; the row's cell 0 is this object, and converting it (the first
+    thing done for every row) writes the next row's Python ints into cells ``1..n-1``
+    before the typemap reads them. Only one row of Python ints ever exists, instead of
+    ``n^2`` pointers (1.46 GB at n = 13,509) and their int objects.
+    """
+
+    __slots__ = ("costs", "scaling", "row", "next")
+
+    def __init__(self, costs: np.ndarray, scaling: TransitScaling, row: list[object]) -> None:
+        self.costs, self.scaling, self.row, self.next = costs, scaling, row, 0
+
+    def __index__(self) -> int:
+        i, n = self.next, len(self.row)
+        if i >= n:
+            raise RuntimeError(f"OR-Tools read the transit matrix's first column more than n = {n} times")
+        ints = transit_row(self.costs, self.scaling, i)
+        self.row[1:] = ints[1:].tolist()
+        self.next = i + 1
+        return int(ints[0])
+
+
+def register_transit_matrix(routing: object, costs: np.ndarray, scaling: TransitScaling) -> int:
+    """``routing.RegisterTransitMatrix`` on the scaled ``costs``, one row of Python ints at a
+    time (:class:`_RowFeeder`); returns the transit callback's index.
+
+    Raises ``RuntimeError`` when the binding did not read the rows one by one, in order
+    (a different OR-Tools typemap): the matrix it holds would then be wrong."""
+    n = costs.shape[0]
+    row: list[object] = [0] * n
+    feeder = _RowFeeder(costs, scaling, row)
+    row[0] = feeder
+    try:
+        transit = int(routing.RegisterTransitMatrix([row] * n))  # type: ignore[attr-defined]
+    finally:
+        row.clear()  # drops the feeder's reference cycle with the row
+    if feeder.next != n:
+        raise RuntimeError(
+            f"OR-Tools' RegisterTransitMatrix read {feeder.next} rows of {n} through the row "
+            "feeder: this OR-Tools version converts the matrix differently; the costs it holds "
+            "are not the instance's"
+        )
+    return transit
+
+
+def check_registered(routing: object, manager: object, costs: np.ndarray, scaling: TransitScaling) -> None:
+    """Compare the arc costs the closed ``routing`` model holds with the scaled ``costs`` on
+    ``2n`` cells (every row, two columns each); raise ``RuntimeError`` on the first that
+    differs. A guard against a binding that read :func:`register_transit_matrix`'s rows
+    otherwise than one by one (2n calls into OR-Tools: milliseconds)."""
+    n = costs.shape[0]
+    rows = np.repeat(np.arange(n), 2)
+    cols = (rows + np.tile([1, max(1, n // 2)], n)) % n
+    with np.errstate(over="ignore"):
+        want = np.rint((costs[rows, cols] - scaling.shift) * scaling.factor).astype(np.int64)
+    start = manager.GetStartIndex(0)  # type: ignore[attr-defined]
+    depot = manager.IndexToNode(start)  # type: ignore[attr-defined]
+    end = routing.End(0)  # type: ignore[attr-defined]
+    for i, j, w in zip(rows.tolist(), cols.tolist(), want.tolist(), strict=True):
+        to = end if j == depot else manager.NodeToIndex(j)  # type: ignore[attr-defined]
+        got = routing.GetArcCostForVehicle(manager.NodeToIndex(i), to, 0)  # type: ignore[attr-defined]
+        if got != w:
+            raise RuntimeError(
+                f"OR-Tools holds arc cost {got} for arc ({i}, {j}), the scaled matrix {w}: its "
+                "RegisterTransitMatrix did not read the rows one by one as this adapter expects"
+            )
 
 
 def _status_name(routing: object) -> str:
@@ -276,4 +373,12 @@ def _status_name(routing: object) -> str:
         return "status unknown"
 
 
-__all__ = ["MATRIX_COPIES", "ORToolsRouting", "TransitScaling", "transit_rows", "transit_scaling"]
+__all__ = [
+    "MATRIX_COPIES",
+    "ORToolsRouting",
+    "TransitScaling",
+    "check_registered",
+    "register_transit_matrix",
+    "transit_row",
+    "transit_scaling",
+]

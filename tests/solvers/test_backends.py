@@ -198,34 +198,3 @@ def test_a_scale_too_large_for_the_instance_is_an_error_naming_max_value(solver:
     assert limit * (n * (n - 1) if solver == "cpsat" else n) <= 2**62
     ok = covtsp.solve(inst, solver, params={"max_value": limit}, max_iterations=5, time_limit=5.0)
     assert ok.ok, ok.message
-
-
-@pytest.mark.parametrize(
-    "make",
-    [
-        lambda rng: rng.random((50, 50)) * 10 - 3,  # floats with negative arcs: shifted and scaled
-        lambda rng: np.round(rng.random((40, 40)) * 100),  # integral, kept
-        lambda rng: np.round(rng.random((30, 30)) * 1e7),  # integral above max_value: scaled
-        lambda rng: np.round(rng.random((30, 30)) * 100) - 50,  # integral, negative: shifted only
-        lambda rng: rng.random((20, 20)) * 1e-310,  # subnormal: every arc rounds to 0
-        lambda rng: np.zeros((5, 5)),
-    ],
-)
-@pytest.mark.parametrize("max_value", [1000, 10**6])
-def test_ortools_transit_rows_are_scale_costs_built_row_by_row(make, max_value) -> None:
-    """The lists OR-Tools reads are scale_costs' integer matrix (same factor, shift and ints),
-    built without its n x n temporaries; equal values share one int object."""
-    from covtsp.solvers.ortools_routing import transit_rows, transit_scaling
-
-    c = make(np.random.default_rng(3))
-    ref = scale_costs(c, max_value=max_value)
-    scaling = transit_scaling(c, max_value)
-    rows = transit_rows(c, scaling)
-    assert (scaling.factor, scaling.shift) == (ref.factor, ref.shift)
-    assert scaling.top == ref.ints.max()
-    assert all(type(v) is int for row in rows for v in row)
-    assert np.array_equal(np.array(rows, dtype=np.int64), ref.ints)
-    objects = {}
-    for row in rows:
-        for v in row:
-            assert objects.setdefault(v, v) is v  # one object per value
