@@ -16,7 +16,7 @@ metaheuristic never stops by itself, so the solver needs a budget.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -182,7 +182,7 @@ class ORToolsRouting:
         )
 
 
-def _search_parameters(params: ORToolsRouting.Params, budget: Budget) -> object:
+def _search_parameters(params: ORToolsRouting.Params, budget: Budget) -> Any:
     """OR-Tools' search parameters for ``params`` and the budget's iteration limit (the time
     limit is set once the model is built: the search gets what is left of it)."""
     from ortools.constraint_solver import pywrapcp, routing_enums_pb2
