@@ -1,10 +1,17 @@
 """OR-Tools RoutingModel adapter: one vehicle from the start depot, local search.
 
 The routing library only takes integer arc costs: the matrix is scaled inside this
-adapter with :func:`covtsp.solvers._scaling.scale_costs` (integral matrices unchanged;
-float matrices scaled so that the largest arc becomes ``max_value`` = 10^6 by default,
-i.e. scale factor ``10^6 / max arc``, with a shift when arcs are negative). The
-harness recomputes the returned tour's cost on the original float matrix.
+adapter by the rule of :func:`covtsp.solvers._scaling.scale_costs` (integral matrices
+unchanged; float matrices scaled so that the largest arc becomes ``max_value`` = 10^6 by
+default, i.e. scale factor ``10^6 / max arc``, with a shift when arcs are negative), one
+row at a time. The harness recomputes the returned tour's cost on the original float
+matrix.
+
+Memory: OR-Tools keeps its own int64 copy of the scaled matrix (one copy beside the
+instance's). Its Python binding only takes a list of lists of Python ints, which would be
+one more copy (8 bytes a cell in pointers alone); :func:`register_transit_matrix` hands it
+one row list that refills itself while OR-Tools converts it, so only one row of Python
+ints exists at any time (see :class:`_RowFeeder`, checked by :func:`check_registered`).
 
 OR-Tools routing search is deterministic and takes no random seed: the harness's
 generator is not used (capabilities ``seeded=False``). Under a time limit the result
