@@ -224,6 +224,8 @@ class Memetic(NamedTuple):
     #: ``chain.cand`` (up to ``lk2_depth`` steps) in place of the reversal-free lk
     lk2: bool
     lk2_depth: int
+    #: the steps of those chains: 2 the 2-opt steps only, 3 the sequential 3-opt steps too
+    lk2_moves: int = 3
 
 
 class MemeticWork(NamedTuple):
@@ -594,7 +596,7 @@ def lk_improve_succ(m: Memetic, succ, parent, full, w: MemeticWork):
     if m.lk2:
         ch, sw = m.chain, w.search
         lk2_run(ch.costs, ch.cand, w.tour, sw.pos, sw.queue, sw.inq, sw.qs, w.lk2, m.lk2_depth,
-                m.breadth1, m.breadth2, ch.eps)  # fmt: skip
+                m.breadth1, m.breadth2, ch.eps, m.lk2_moves)  # fmt: skip
     else:
         lk_run(m.chain, w.tour, w.chain, m.breadth1, m.breadth2, 1 << 40, w.gain, w.info)
     tour_to_succ(w.tour, succ)

@@ -78,6 +78,16 @@ LK2_UP_TO = 2000
 #: instance seeds 1 / 2: 100 members +0.81 / +0.45 % over the bound, 50: +0.44 / +0.25 %,
 #: 30: +0.38 / +0.25 %, 20: +0.23 / +0.36 %; smat 100: +4.7 %, 30: +3.3 %, 20: +3.0 %)
 SYM_LK_POPULATION = 30
+#: the 2-opt / 3-opt Lin-Kernighan chains (up to LK2_UP_TO nodes): population and the
+#: breadth of the chains' first two steps. The 3-opt steps make each child's step dear
+#: (smat n = 1,000, breadth 5 / 3: ~60 ms a child, 2 generations in 12 s after the initial
+#: population); at 30 s, instance seed 301, gaps over the Held-Karp bound (one solver seed,
+#: a shared machine): breadth 5 / 3 and 30 members +2.35 % (at 20 s), 5 / 1 and 30
+#: +2.2-2.4 %, 5 / 1 and 20 +2.1 %, 3 / 1 and 20 +1.6-2.0 % (3 seeds), 3 / 1 and 14
+#: +1.8-1.9 %, 2 / 1 and 20 +2.0 %; the 2-opt steps alone (breadth 5 / 3, 30 members):
+#: +3.5 % (beside lkh)
+LK2_POPULATION = 20
+LK2_BREADTH = (3, 1)
 #: ga's own Held-Karp ascent for the alpha-nearness candidates (when the harness's bound
 #: brings no penalties): this share of the time limit, at most this many seconds; without a
 #: time limit this many iterations
@@ -137,6 +147,9 @@ class GeneticAlgorithm:
         sym_move: Literal["auto", "2opt", "or"] = "auto"
         #: longest "2opt" chain (steps)
         lk2_depth: int = 10
+        #: the steps of the "2opt" chains: 2 the 2-opt moves only, 3 the sequential 3-opt
+        #: moves too (LKH's basic 3-opt move)
+        lk2_moves: int = 3
         #: initial tours: "nn" randomised nearest neighbour; "patch" the optimal assignment
         #: patched into a tour plus max(3, n // 20) random double bridges each (lk on
         #: asymmetric costs only; elsewhere "nn");
@@ -166,6 +179,8 @@ class GeneticAlgorithm:
                     raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
             if self.restart_generations < 0:
                 raise ValueError(f"restart_generations must be >= 0, got {self.restart_generations}")
+            if self.lk2_moves not in (2, 3):
+                raise ValueError(f"lk2_moves must be 2 or 3, got {self.lk2_moves}")
             if self.stall_generations < -1:
                 raise ValueError(f"stall_generations must be >= -1, got {self.stall_generations}")
 
@@ -243,7 +258,7 @@ class _Run:
         )
         self.tour = np.zeros(n, dtype=np.int64)
         self.visited = np.zeros(n, dtype=np.bool_)
-        size = params.population or _auto_population(n, self.use_lk, sym)
+        size = params.population or _auto_population(n, self.use_lk, sym, self.step.lk2)
         self.pop = gk.Population(np.zeros((size, n), dtype=np.int64), np.zeros(size))
         self.patched = None
         if (
@@ -459,7 +474,10 @@ def _memetic_step(
         prices = _read_only(-sym_lists.penalties)
         chain = ChainSpace(costs, prices, prices, sym_lists.by_alpha, search.eps, params.lk_depth)
         lk2 = params.sym_move == "2opt" or (params.sym_move == "auto" and costs.shape[0] <= LK2_UP_TO)
-        memetic = gk.Memetic(True, search, chain, 5, 3, params.lk_polish, lk2, params.lk2_depth)
+        b1, b2 = LK2_BREADTH if lk2 and params.lk2_moves == 3 else (5, 3)
+        memetic = gk.Memetic(
+            True, search, chain, b1, b2, params.lk_polish, lk2, params.lk2_depth, params.lk2_moves
+        )
         return memetic, bound, None
     if use_lk:
         from covtsp.solvers.lk import reduced_cost_candidates
@@ -505,7 +523,7 @@ def _stall_generations(stall: int, budget: Budget, n: int) -> int:
     return max(20, n // 10) if budget.default or unbounded else 0
 
 
-def _auto_population(n: int, lk: bool = False, sym: bool = False) -> int:
+def _auto_population(n: int, lk: bool = False, sym: bool = False, lk2: bool = False) -> int:
     # large enough for EAX to keep diversity, small enough for many generations in 10 s
     # (measured: 30 members stall on ftv38 where 100 do not; initial tours are cheap).
     # With the lk step beyond n = 1,000 the population shrinks with n so that a generation
@@ -515,7 +533,7 @@ def _auto_population(n: int, lk: bool = False, sym: bool = False) -> int:
     # machine with another of ours). On symmetric costs the lk step (2-opt chains up to
     # LK2_UP_TO nodes) is dear per child and a small population wins: SYM_LK_POPULATION
     if lk and sym:
-        return SYM_LK_POPULATION
+        return LK2_POPULATION if lk2 else SYM_LK_POPULATION
     if lk and n > 1000:
         return max(30, 100_000 // n)
     return 100

@@ -155,7 +155,7 @@ def test_symmetric_lk_step_never_worsens_and_keeps_one_tour(family, seed, lk2):
         assert after <= before + 1e-9
 
 
-def _lk2(c: np.ndarray, cand: np.ndarray, tour: np.ndarray, depth: int = 10) -> float:
+def _lk2(c: np.ndarray, cand: np.ndarray, tour: np.ndarray, depth: int = 10, moves: int = 3) -> float:
     """The 2-opt Lin-Kernighan chains on ``cand`` from every node of ``tour`` (in place);
     their gain."""
     from covtsp.solvers._lk2_kernels import Lk2Work, lk2_run
@@ -166,15 +166,16 @@ def _lk2(c: np.ndarray, cand: np.ndarray, tour: np.ndarray, depth: int = 10) -> 
     queue, inq, qs = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64)
     ls.queue_nodes(tour.copy(), queue, inq, qs)
     work = Lk2Work.empty(depth, cand.shape[1])
-    return lk2_run(c, cand, tour, pos, queue, inq, qs, work, depth, 5, 3, 1e-7)
+    return lk2_run(c, cand, tour, pos, queue, inq, qs, work, depth, 5, 3, 1e-7, moves)
 
 
+@pytest.mark.parametrize("moves", [2, 3])
 @pytest.mark.parametrize("family", ["smat", "tsmat", "random_euclidean"])
-def test_lk2_chains_gain_what_they_say_and_beat_two_opt_or_opt(family):
-    """The 2-opt based Lin-Kernighan chains keep one tour, their reported gain is the exact
-    cost change, and from the same random tours they end below the local optima of the
-    or-opt / or-3opt / 2-opt search on the same candidate lists (the reason ga uses them on
-    symmetric costs)."""
+def test_lk2_chains_gain_what_they_say_and_beat_two_opt_or_opt(family, moves):
+    """The Lin-Kernighan chains (2-opt steps, or 2-opt and 3-opt steps) keep one tour,
+    their reported gain is the exact cost change, and from the same random tours they end
+    below the local optima of the or-opt / or-3opt / 2-opt search on the same candidate
+    lists (the reason ga uses them on symmetric costs)."""
     n = 150
     c = np.ascontiguousarray(getattr(generators, family)(n, 7).costs, dtype=float)
     cand, _ = alpha_candidates(c, held_karp_ascent(c, max_iter=100).penalties, 5)
@@ -186,7 +187,7 @@ def test_lk2_chains_gain_what_they_say_and_beat_two_opt_or_opt(family):
     for _ in range(6):
         start = rng.permutation(n).astype(np.int64)
         tour = start.copy()
-        gain = _lk2(c, cand, tour)
+        gain = _lk2(c, cand, tour, moves=moves)
         assert sorted(tour) == list(range(n))
         assert tour_cost(c, start) - tour_cost(c, tour) == pytest.approx(gain)
         lk2_total += tour_cost(c, tour)
@@ -194,6 +195,26 @@ def test_lk2_chains_gain_what_they_say_and_beat_two_opt_or_opt(family):
         gk.tour_to_succ(start, succ)
         ls_total += gk.improve_succ(search, succ, succ.copy(), True, work)
     assert lk2_total < ls_total
+
+
+@pytest.mark.parametrize("family,n", [("smat", 200), ("tsmat", 200), ("smat", 31)])
+def test_lk2_three_opt_steps_reach_deeper_optima(family, n):
+    """With the sequential 3-opt steps the chains end, from the same random tours, below
+    the 2-opt-step chains (summed over the tours; on uniform random matrices the 2-opt
+    steps alone stop far above the optimum), and each chain gains what it says."""
+    c = np.ascontiguousarray(getattr(generators, family)(n, 11).costs, dtype=float)
+    cand, _ = alpha_candidates(c, held_karp_ascent(c, max_iter=100).penalties, 5)
+    rng = np.random.default_rng(12)
+    totals = {2: 0.0, 3: 0.0}
+    for _ in range(5):
+        start = rng.permutation(n).astype(np.int64)
+        for moves in (2, 3):
+            tour = start.copy()
+            gain = _lk2(c, cand, tour, moves=moves)
+            assert tour_cost(c, start) - tour_cost(c, tour) == pytest.approx(gain)
+            assert sorted(tour) == list(range(n))
+            totals[moves] += tour_cost(c, tour)
+    assert totals[3] < totals[2]
 
 
 def test_symmetric_merging_takes_the_cheapest_of_both_reconnections():
