@@ -16,6 +16,10 @@ n = 1,000 table (ga on symmetric costs: the 2-opt Lin-Kernighan step, a populati
 with the lk step, EAX subtours merged walked backwards too): five symmetric ga cases
 changed (euclid12 / euclid60 / euclid250 lk: same costs, population 30 in the message;
 euclid250 or-opt 12312 -> 12316, population 20 12324 -> 12311), every other case is
+identical. Re-recorded once more for the 3-opt steps of the symmetric Lin-Kernighan
+chains (population 20, breadth 3 / 1 with them): four symmetric ga lk cases changed
+(euclid12 / euclid60 lk: same tours, population 20 in the message; euclid250 lk
+12301 -> 12298, population 20 the same cost, another tour); every asymmetric case is
 identical. After a deliberate change of the
 algorithms, re-record with ``python -m tests.solvers.data.reference_tours`` and say
 so in the commit.
