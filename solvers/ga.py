@@ -16,10 +16,11 @@ from n = 200 on, the variable-depth reversal-free search of :mod:`covtsp.solvers
 on asymmetric costs on the arcs of smallest assignment reduced cost (the initial tours
 are then the patched optimal assignment with random double bridges); on symmetric costs
 on the alpha-nearest neighbours of the 1-tree (:mod:`covtsp.solvers._candidates`): up to
-2,000 nodes the Lin-Kernighan chains of 2-opt moves (:mod:`covtsp.solvers._lk2_kernels`),
-beyond them the reversal-free chains priced by the Held-Karp penalties, each tour it
-leaves polished by the or-opt / or-3opt / 2-opt search; the population is then small
-(30 members: each child's step is dear, and more generations win). EAX's subtours are
+2,000 nodes the Lin-Kernighan chains of 2-opt and sequential 3-opt moves
+(:mod:`covtsp.solvers._lk2_kernels`), beyond them the reversal-free chains priced by the
+Held-Karp penalties, each tour it leaves polished by the or-opt / or-3opt / 2-opt search;
+the population is then small (20 members with the 2-opt / 3-opt chains, 30 beyond 2,000
+nodes: each child's step is dear, and more generations win). EAX's subtours are
 merged by 2-arc exchanges, on symmetric costs also with one subtour walked backwards.
 Below n = 200 the step is or-opt + or-3opt (+ 2-opt on symmetric costs);
 ``memetic="or-opt"`` / ``"lk"`` choose one whatever the instance. On symmetric costs the
