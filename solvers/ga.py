@@ -17,11 +17,12 @@ from n = 200 on, the variable-depth reversal-free search of :mod:`covtsp.solvers
 on asymmetric costs on the arcs of smallest assignment reduced cost (the initial tours
 are then the patched optimal assignment with random double bridges); on symmetric costs
 on the alpha-nearest neighbours of the 1-tree (:mod:`covtsp.solvers._candidates`): up to
-2,000 nodes the Lin-Kernighan chains of 2-opt moves (:mod:`covtsp.solvers._lk2_kernels`),
-up to 5,000 nodes those in the generations and the reversal-free chains priced by the
-Held-Karp penalties for the initial tours, beyond them the reversal-free chains alone,
-each tour it leaves polished by the or-opt / or-3opt / 2-opt search; the population is
-then small (30 members, 50 from 2,001 to 5,000 nodes: each child's step is dear, and more
+2,000 nodes the Lin-Kernighan chains of 2-opt and sequential 3-opt moves
+(:mod:`covtsp.solvers._lk2_kernels`), up to 5,000 nodes the chains of 2-opt moves in the
+generations and the reversal-free chains priced by the Held-Karp penalties for the initial
+tours, beyond them the reversal-free chains alone, each tour it leaves polished by the
+or-opt / or-3opt / 2-opt search; the population is then small (20 members with the 2-opt /
+3-opt chains, 50 from 2,001 to 5,000 nodes, 30 beyond: each child's step is dear, and more
 generations win). EAX's subtours are
 merged by 2-arc exchanges, on symmetric costs also with one subtour walked backwards.
 Below n = 200 the step is or-opt + or-3opt (+ 2-opt on symmetric costs);
@@ -100,6 +101,16 @@ SYM_LK_POPULATION_BIG = 50
 #: came near the best tour kept aside), while a rebuilt population around the best tour
 #: brings it fresh edges (seed 1: +0.28 % against +0.36 %)
 KEEP_BEST_ABOVE = 2000
+#: the 2-opt / 3-opt Lin-Kernighan chains (up to LK2_UP_TO nodes): population and the
+#: breadth of the chains' first two steps. The 3-opt steps make each child's step dear
+#: (smat n = 1,000, breadth 5 / 3: ~60 ms a child, 2 generations in 12 s after the initial
+#: population); at 30 s, instance seed 301, gaps over the Held-Karp bound (one solver seed,
+#: a shared machine): breadth 5 / 3 and 30 members +2.35 % (at 20 s), 5 / 1 and 30
+#: +2.2-2.4 %, 5 / 1 and 20 +2.1 %, 3 / 1 and 20 +1.6-2.0 % (3 seeds), 3 / 1 and 14
+#: +1.8-1.9 %, 2 / 1 and 20 +2.0 %; the 2-opt steps alone (breadth 5 / 3, 30 members):
+#: +3.5 % (beside lkh)
+LK2_POPULATION = 20
+LK2_BREADTH = (3, 1)
 #: ga's own Held-Karp ascent for the alpha-nearness candidates (when the harness's bound
 #: brings no penalties): this share of the time limit, at most this many seconds; without a
 #: time limit this many iterations
@@ -159,6 +170,9 @@ class GeneticAlgorithm:
         sym_move: Literal["auto", "2opt", "or"] = "auto"
         #: longest "2opt" chain (steps)
         lk2_depth: int = 10
+        #: the steps of the "2opt" chains: 2 the 2-opt moves only, 3 the sequential 3-opt
+        #: moves too (LKH's basic 3-opt move); 0 automatic: 3 up to LK2_UP_TO nodes, 2 above
+        lk2_moves: int = 0
         #: initial tours: "nn" randomised nearest neighbour; "patch" the optimal assignment
         #: patched into a tour plus max(3, n // 20) random double bridges each (lk on
         #: asymmetric costs only; elsewhere "nn");
@@ -189,6 +203,8 @@ class GeneticAlgorithm:
                     raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
             if self.restart_generations < 0:
                 raise ValueError(f"restart_generations must be >= 0, got {self.restart_generations}")
+            if self.lk2_moves not in (0, 2, 3):
+                raise ValueError(f"lk2_moves must be 0 (automatic), 2 or 3, got {self.lk2_moves}")
             if self.stall_generations < -1:
                 raise ValueError(f"stall_generations must be >= -1, got {self.stall_generations}")
 
@@ -269,7 +285,7 @@ class _Run:
         )
         self.tour = np.zeros(n, dtype=np.int64)
         self.visited = np.zeros(n, dtype=np.bool_)
-        size = params.population or _auto_population(n, self.use_lk, sym)
+        size = params.population or _auto_population(n, self.use_lk, sym, self.step.lk2)
         keep = params.restart_keeps_best
         self.keeps_best = n > KEEP_BEST_ABOVE if keep is None else keep
         self.pop = gk.Population(np.zeros((size, n), dtype=np.int64), np.zeros(size))
@@ -487,8 +503,12 @@ def _memetic_step(
     if use_lk and sym_lists is not None:
         prices = _read_only(-sym_lists.penalties)
         chain = ChainSpace(costs, prices, prices, sym_lists.by_alpha, search.eps, params.lk_depth)
-        lk2 = params.sym_move == "2opt" or (params.sym_move == "auto" and costs.shape[0] <= LK2_BIG_UP_TO)
-        memetic = gk.Memetic(True, search, chain, 5, 3, params.lk_polish, lk2, params.lk2_depth)
+        n = costs.shape[0]
+        lk2 = params.sym_move == "2opt" or (params.sym_move == "auto" and n <= LK2_BIG_UP_TO)
+        # the 3-opt steps were measured up to LK2_UP_TO nodes; beyond, the 2-opt chains (fnl4461)
+        moves = params.lk2_moves or (3 if n <= LK2_UP_TO else 2)
+        b1, b2 = LK2_BREADTH if lk2 and moves == 3 else (5, 3)
+        memetic = gk.Memetic(True, search, chain, b1, b2, params.lk_polish, lk2, params.lk2_depth, moves)
         return memetic, bound, None
     if use_lk:
         from covtsp.solvers.lk import reduced_cost_candidates
@@ -534,7 +554,7 @@ def _stall_generations(stall: int, budget: Budget, n: int) -> int:
     return max(20, n // 10) if budget.default or unbounded else 0
 
 
-def _auto_population(n: int, lk: bool = False, sym: bool = False) -> int:
+def _auto_population(n: int, lk: bool = False, sym: bool = False, lk2: bool = False) -> int:
     # large enough for EAX to keep diversity, small enough for many generations in 10 s
     # (measured: 30 members stall on ftv38 where 100 do not; initial tours are cheap).
     # With the lk step beyond n = 1,000 the population shrinks with n so that a generation
@@ -544,7 +564,9 @@ def _auto_population(n: int, lk: bool = False, sym: bool = False) -> int:
     # machine with another of ours). On symmetric costs the lk step (2-opt chains up to
     # LK2_UP_TO nodes) is dear per child and a small population wins: SYM_LK_POPULATION
     if lk and sym:
-        return SYM_LK_POPULATION_BIG if LK2_UP_TO < n <= LK2_BIG_UP_TO else SYM_LK_POPULATION
+        if LK2_UP_TO < n <= LK2_BIG_UP_TO:
+            return SYM_LK_POPULATION_BIG
+        return LK2_POPULATION if lk2 else SYM_LK_POPULATION
     if lk and n > 1000:
         return max(30, 100_000 // n)
     return 100
