@@ -57,7 +57,7 @@ from typing import TYPE_CHECKING, ClassVar, Literal, NamedTuple
 import numpy as np
 
 from covtsp.context import make_context
-from covtsp.instance import Instance
+from covtsp.instance import Instance, read_only
 from covtsp.solver import Budget, Capabilities, SolveContext, SolverOutput, Status, StopReason
 
 if TYPE_CHECKING:
@@ -454,7 +454,7 @@ def _symmetric_lists(ctx: SolveContext, costs: np.ndarray, timed: bool) -> Symme
     params: GeneticAlgorithm.Params = ctx.params
     pi = _penalties(ctx, costs, timed)
     cand, _ = alpha_candidates(costs, pi, params.alpha_neighbours)
-    return SymmetricLists(cand, by_cost(costs, cand), _read_only(pi))
+    return SymmetricLists(cand, by_cost(costs, cand), read_only(pi))
 
 
 def _penalties(ctx: SolveContext, costs: np.ndarray, timed: bool) -> np.ndarray:
@@ -501,7 +501,7 @@ def _memetic_step(
     costs = search.costs
     bound = _stop_bound(ctx)
     if use_lk and sym_lists is not None:
-        prices = _read_only(-sym_lists.penalties)
+        prices = read_only(-sym_lists.penalties)
         chain = ChainSpace(costs, prices, prices, sym_lists.by_alpha, search.eps, params.lk_depth)
         n = costs.shape[0]
         lk2 = params.sym_move == "2opt" or (params.sym_move == "auto" and n <= LK2_BIG_UP_TO)
@@ -517,11 +517,11 @@ def _memetic_step(
         du, dv, cand, bound, ap_cols = reduced_cost_candidates(
             ctx.assignment, params.lk_candidates, cols=True
         )
-        chain = ChainSpace(costs, _read_only(du), _read_only(dv), cand, search.eps, params.lk_depth)
+        chain = ChainSpace(costs, read_only(du), read_only(dv), cand, search.eps, params.lk_depth)
         return gk.Memetic(True, search, chain, 5, 3, False, False, 1), bound, ap_cols
     # a one-node stand-in of the same numba type (read-only duals too): the kernels compile
     # once for both steps
-    zero = _read_only(np.zeros(1))
+    zero = read_only(np.zeros(1))
     stand_in = ChainSpace(costs, zero, zero, np.zeros((1, 1), dtype=np.int64), search.eps, 1)
     return gk.Memetic(False, search, stand_in, 5, 3, False, False, 1), bound, None
 
@@ -536,13 +536,6 @@ def _stop_bound(ctx: SolveContext) -> float:
     if ctx.instance.is_symmetric and lb is not None and lb.kind == "held-karp":
         return float(lb.value)
     return -np.inf
-
-
-def _read_only(a: np.ndarray) -> np.ndarray:
-    """A read-only view of ``a`` (numba compiles read-only arrays as a type of their own)."""
-    view = a.view()
-    view.flags.writeable = False
-    return view
 
 
 def _stall_generations(stall: int, budget: Budget, n: int) -> int:
