@@ -286,10 +286,15 @@ def transit_scaling(costs: np.ndarray, max_value: int) -> TransitScaling:
     return TransitScaling(float(factor), shift, float(np.rint(top * factor)))
 
 
+def _scaled(values: np.ndarray, scaling: TransitScaling) -> np.ndarray:
+    """``values`` as OR-Tools' integers: ``rint((c - shift) * factor)``, int64."""
+    with np.errstate(over="ignore"):
+        return np.rint((values - scaling.shift) * scaling.factor).astype(np.int64)
+
+
 def transit_row(costs: np.ndarray, scaling: TransitScaling, i: int) -> np.ndarray:
     """Row ``i`` of the scaled integer matrix (int64, 0 on the diagonal)."""
-    with np.errstate(over="ignore"):
-        ints = np.rint((costs[i] - scaling.shift) * scaling.factor).astype(np.int64)
+    ints = _scaled(costs[i], scaling)
     ints[i] = 0
     return ints
 
@@ -354,8 +359,7 @@ def check_registered(routing: object, manager: object, costs: np.ndarray, scalin
     n = costs.shape[0]
     rows = np.repeat(np.arange(n), 2)
     cols = (rows + np.tile([1, max(1, n // 2)], n)) % n
-    with np.errstate(over="ignore"):
-        want = np.rint((costs[rows, cols] - scaling.shift) * scaling.factor).astype(np.int64)
+    want = _scaled(costs[rows, cols], scaling)
     start = manager.GetStartIndex(0)  # type: ignore[attr-defined]
     depot = manager.IndexToNode(start)  # type: ignore[attr-defined]
     end = routing.End(0)  # type: ignore[attr-defined]
