@@ -177,11 +177,11 @@ def _offer(w: Lk2Work, depth, breadth, m, s, t3, t5, kind) -> int:
 
 
 @njit(cache=True)
-def _three_opt_alternatives(costs, cand, tour, pos, w: Lk2Work, t1, depth, breadth, eps, t3, g1, step, m):
-    """The 3-opt steps through ``t3`` (``g1`` the gain after adding (t2, t3)) offered to
-    ``alt[depth]``; returns the new count."""
+def _three_opt_alternatives(costs, cand, tour, pos, w: Lk2Work, t1, depth, breadth, eps, t3, step, m):
+    """The 3-opt steps through ``t3`` offered to ``alt[depth]``; returns the new count."""
     n = tour.shape[0]
     t2 = w.t2s[depth]
+    g1 = w.g[depth] - costs[t2, t3]  # the gain after adding (t2, t3)
     t4 = tour[(pos[t3] + step) % n]
     if t4 == t1 or _was_added(w, depth, t3, t4):
         return m
@@ -236,7 +236,7 @@ def _alternatives(costs, cand, tour, pos, w: Lk2Work, t1, depth, breadth, eps, m
         if not _was_added(w, depth, t3, t4):
             m = _offer(w, depth, breadth, m, costs[t3, t4] - costs[t2, t3], t3, -1, 0)
         if moves == 3:
-            m = _three_opt_alternatives(costs, cand, tour, pos, w, t1, depth, breadth, eps, t3, g1, step, m)
+            m = _three_opt_alternatives(costs, cand, tour, pos, w, t1, depth, breadth, eps, t3, step, m)
     w.altn[depth] = m
     w.alti[depth] = 0
 
