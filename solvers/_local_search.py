@@ -685,6 +685,13 @@ def warmup() -> None:
     s = np.array([np.uint64(1)], dtype=np.uint64)
     rand_int(s, 3)
     rand_float(s)
+    # the neighbour lists' kernels (used above IN_PLACE_LISTS_N nodes, on the read-only matrix)
+    from covtsp.solvers import _neighbour_kernels as nk
+
+    lists = np.empty((8, 3), dtype=np.int64)
+    nk.cheapest_successors(c, lists)
+    nk.cheapest_predecessors(c, lists)
+    nk.cheapest_reduced(c, np.zeros(8), np.zeros(8), lists)  # lk's lists under the assignment's duals
 
 
 def improve(

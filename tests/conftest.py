@@ -72,10 +72,90 @@ def _warm_kernels() -> str:
 _WARM_REPORT: list[str] = []
 
 
+class _CompileLog:
+    """numba compiles made by the tests themselves (after the warm-up), in this process: a
+    kernel signature that the warm-up does not cover is compiled again in every fresh checkout's
+    test run (under coverage, several times slower), so the summary names them. Only the
+    outermost compile of a nest is timed (a kernel compiles its callees inside its own)."""
+
+    def __init__(self) -> None:
+        self.test = "(outside a test)"
+        self.depth = 0
+        self.t0 = 0.0
+        self.kernel = ""
+        self.found: list[tuple[str, str, float]] = []  # (test file, kernel, seconds)
+
+    def listener(self) -> object:
+        import time
+
+        from numba.core import event
+
+        log = self
+
+        class Listener(event.Listener):
+            def on_start(self, ev: event.Event) -> None:
+                if log.depth == 0:
+                    log.t0 = time.perf_counter()
+                    d = ev.data["dispatcher"]
+                    log.kernel = f"{d.py_func.__module__}.{d.py_func.__qualname__}"
+                log.depth += 1
+
+            def on_end(self, ev: event.Event) -> None:
+                log.depth -= 1
+                if log.depth == 0:
+                    log.found.append((log.test, log.kernel, time.perf_counter() - log.t0))
+
+        return Listener()
+
+
+_COMPILES = _CompileLog()
+#: the compiles each process of the run reported: (test file, kernel, seconds)
+_ALL_COMPILES: list[tuple[str, str, float]] = []
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> object:
+    _COMPILES.test = item.nodeid.split("::")[0]
+    try:
+        return (yield)
+    finally:
+        _COMPILES.test = "(outside a test)"
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    workeroutput = getattr(session.config, "workeroutput", None)
+    if workeroutput is not None:  # an xdist worker: hand the list to the controller
+        workeroutput["covtsp_compiles"] = _COMPILES.found
+    else:
+        _ALL_COMPILES.extend(_COMPILES.found)
+
+
+def pytest_testnodedown(node: object, error: object) -> None:
+    """xdist's hook on the controller: a worker's compile list (see :class:`_CompileLog`)."""
+    out = getattr(node, "workeroutput", {}) or {}
+    _ALL_COMPILES.extend(tuple(row) for row in out.get("covtsp_compiles", ()))  # type: ignore[misc]
+
+
+def _compile_summary() -> list[str]:
+    if not _ALL_COMPILES:
+        return []
+    by_file: dict[str, list[float]] = {}
+    for test, _kernel, seconds in _ALL_COMPILES:
+        by_file.setdefault(test, []).append(seconds)
+    total = sum(s for _t, _k, s in _ALL_COMPILES)
+    worst = sorted(by_file.items(), key=lambda kv: -sum(kv[1]))[:5]
+    where = "; ".join(f"{t} {len(v)} ({sum(v):.1f} s)" for t, v in worst)
+    return [
+        f"numba compiles inside the tests (signatures the warm-up does not cover): "
+        f"{len(_ALL_COMPILES)}, {total:.1f} s: {where}"
+    ]
+
+
 def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
     """Say how long the kernels took to be ready (also under ``-q``): on a fresh checkout that
-    is the compile, the largest fixed cost of a test run."""
-    for line in _WARM_REPORT:
+    is the compile, the largest fixed cost of a test run; and which tests compiled kernels
+    themselves (:class:`_CompileLog`)."""
+    for line in _WARM_REPORT + _compile_summary():
         terminalreporter.write_line(line)
 
 
@@ -89,11 +169,15 @@ def pytest_configure(config: pytest.Config) -> None:
 
     if hasattr(config.option, "loadscopereorder"):
         config.option.loadscopereorder = False  # the order of pytest_collection_modifyitems
+    from numba.core import event
+
     if hasattr(config, "workerinput") or os.environ.get("COVTSP_TEST_NO_WARM") == "1":
+        event.register("numba:compile", _COMPILES.listener())  # type: ignore[arg-type]
         return  # an xdist worker: the controller has warmed the cache already
     if config.option.collectonly:
         return
     _WARM_REPORT.append(_warm_kernels())
+    event.register("numba:compile", _COMPILES.listener())  # type: ignore[arg-type]
 
 
 #: the test groups that take longest (busy seconds on one worker, README command at 18:00 on

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from covtsp.instance import read_only
+
 Case = Callable[[], dict[str, Any]]
 CASES: dict[str, Case] = {}
 
@@ -53,7 +55,7 @@ def random_costs(n: int, seed: int, *, symmetric: bool, integral: bool = True) -
     if symmetric:
         c = np.triu(c, 1) + np.triu(c, 1).T
     np.fill_diagonal(c, 0.0)
-    return c
+    return read_only(c)  # as an Instance's matrix reaches the kernels: one compiled signature
 
 
 def complete_csr(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -210,6 +212,7 @@ def held_karp_points() -> dict[str, Any]:
         c = np.empty((n, n))
         tk.metric_rows(kind, x, y, c)
         np.fill_diagonal(c, 0.0)
+        c = read_only(c)
         nbr = np.empty((n, 3), dtype=np.int64)
         k.scan(c, nbr)
         trees = []
@@ -251,7 +254,7 @@ def arborescence_dense() -> dict[str, Any]:
         c = random_costs(n, seed, symmetric=False)
         rng = np.random.default_rng(seed)
         a, b = rng.normal(0, 10, n), rng.normal(0, 10, n)
-        length, pred = _arb(np.ascontiguousarray(c.T), a, b)
+        length, pred = _arb(read_only(np.ascontiguousarray(c.T)), a, b)
         out[f"n{n}s{seed}"] = {"costs": c, "a": a, "b": b, "length": length, "pred": pred}
     c = random_costs(7, 10, symmetric=False)
     asc = atsp_held_karp(c, max_iter=300)
@@ -272,7 +275,7 @@ def arborescence_sparse() -> dict[str, Any]:
 
     n = 8
     c = random_costs(n, 11, symmetric=False)
-    ct = np.ascontiguousarray(c.T)
+    ct = read_only(np.ascontiguousarray(c.T))
     rng = np.random.default_rng(11)
     a, b = rng.normal(0, 10, n), rng.normal(0, 10, n)
     out: dict[str, Any] = {"costs": c, "a": a, "b": b, "dense": _arb(ct, a, b)[0]}
@@ -550,7 +553,8 @@ def matrix_checks() -> dict[str, Any]:
     bad = sym.copy()
     bad[2, 3] = np.nan
     neg = -asym
-    mats = {"sym": sym, "asym": asym, "frac": frac, "nan": bad, "neg": neg}
+    named = {"sym": sym, "asym": asym, "frac": frac, "nan": bad, "neg": neg}
+    mats = {name: read_only(m) for name, m in named.items()}
     return {
         "mats": mats,
         "largest": {name: k.largest_abs(m) for name, m in mats.items()},
@@ -566,6 +570,7 @@ def neighbour_lists() -> dict[str, Any]:
     rng = np.random.default_rng(42)
     c = rng.integers(1, 6, size=(10, 10)).astype(np.float64)  # many ties
     np.fill_diagonal(c, 0.0)
+    c = read_only(c)
     u, v = rng.random(10), rng.random(10)
     out: dict[str, Any] = {"costs": c, "u": u, "v": v}
     for kk in (1, 3, 9):
@@ -655,11 +660,12 @@ def lk_segment_list() -> dict[str, Any]:
     n = 12
     out: dict[str, Any] = {}
     for sym in (True, False):
-        c = random_costs(n, 48 + int(sym), symmetric=sym)
+        c = random_costs(n, 48 + int(sym), symmetric=sym).copy()
         np.fill_diagonal(c, np.inf)
         cand = cheapest(c, 4)
         np.fill_diagonal(c, 0.0)
-        zero = np.zeros(n)
+        c = read_only(c)
+        zero = read_only(np.zeros(n))
         sp = k.ChainSpace(c, zero, zero, cand, 1e-9, 5)
         tour = np.random.default_rng(50).permutation(n).astype(np.int64)
         rows = []

@@ -515,6 +515,8 @@ def warmup() -> None:
     held_karp_bound(big, max_iter=3)
     atsp_held_karp(c + np.triu(c), max_iter=3)
     atsp_held_karp(rng.random((_ATSP_DENSE_MAX_N + 1, _ATSP_DENSE_MAX_N + 1)), max_iter=3)
+    load_symmetric_kernels()
+    load_point_kernels()  # the coordinate path (TSPLIB files above _DENSE_MAX_N nodes)
 
 
 #: the asymmetric ascent holds three n x n work matrices (20 n^2 bytes: 0.5 GB at

@@ -46,6 +46,13 @@ def _warm_tsplib() -> None:
     rows = np.zeros((2, 2))
     if k.integral_for_text(rows):
         k.format_integer_rows(rows)
+    # an Instance's checks above a few hundred nodes, on its read-only matrix
+    from covtsp import _matrix_kernels as mk
+    from covtsp.instance import read_only
+
+    ro = read_only(rows)
+    mk.is_symmetric(ro, 32)
+    mk.is_integral(ro)
 
 
 def _warm_slam() -> None:
