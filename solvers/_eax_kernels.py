@@ -236,7 +236,7 @@ def _merge_local(costs, nbr_out, nbr_in, work, sw: SegWork, nsub):
     big = _label_small(work, sw, nsub)
     total = 0.0
     for _ in range(nsub - 1):
-        u_lab = -1
+        u_lab = np.int64(-1)  # typed: a literal compiles the callees once more
         best_size = n + 1
         for s in range(nsub):
             if 0 < sw.size[s] < best_size:

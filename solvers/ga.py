@@ -300,7 +300,7 @@ class _Run:
             # start than nearest neighbour (amat n = 1,000: AP + 6 % against + 280 %), so the
             # search that follows takes milliseconds instead of a tenth of a second
             self.patched = np.ascontiguousarray(ap_cols, dtype=np.int64).copy()
-            gk.patch_cycles(costs, self.patched, self.step.chain.cand, nbr_in, self.eax.sub)
+            gk.patch_cycles(costs, self.patched, self.step.chain.cand, nbr_in, self.eax.sub, False)
         self.kicks = max(3, n // 20)
         # the assignment bound met: no tour can be cheaper (integral costs: exact; floats: to rounding)
         self.bound_tol = 1e-9 * max(1.0, abs(self.bound)) if np.isfinite(self.bound) else 0.0

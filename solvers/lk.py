@@ -154,7 +154,7 @@ class LK:
 
             succ = np.array(w.cols, dtype=np.int64)
             nbr_in = neighbour_lists(w.costs, params.candidates)[1]
-            gk.patch_cycles(w.costs, succ, w.cand, nbr_in, gk.SubtourWork.empty(w.n))
+            gk.patch_cycles(w.costs, succ, w.cand, nbr_in, gk.SubtourWork.empty(w.n), False)
             tour = np.zeros(w.n, dtype=np.int64)
             gk.succ_to_tour(succ, tour, instance.start)
         else:

@@ -83,7 +83,7 @@ class _CompileLog:
         self.depth = 0
         self.t0 = 0.0
         self.kernel = ""
-        self.found: list[tuple[str, str, float]] = []  # (test file, kernel, seconds)
+        self.found: list[tuple[str, str, float]] = []  # (test id, kernel, seconds)
 
     def listener(self) -> object:
         import time
@@ -109,13 +109,13 @@ class _CompileLog:
 
 
 _COMPILES = _CompileLog()
-#: the compiles each process of the run reported: (test file, kernel, seconds)
+#: the compiles each process of the run reported: (test id, kernel, seconds)
 _ALL_COMPILES: list[tuple[str, str, float]] = []
 
 
 @pytest.hookimpl(wrapper=True)
 def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> object:
-    _COMPILES.test = item.nodeid.split("::")[0]
+    _COMPILES.test = item.nodeid
     try:
         return (yield)
     finally:
@@ -137,17 +137,28 @@ def pytest_testnodedown(node: object, error: object) -> None:
 
 
 def _compile_summary() -> list[str]:
+    import json
+    import os
+
+    if os.environ.get("COVTSP_TEST_COMPILES"):  # the whole list, for a closer look
+        with open(os.environ["COVTSP_TEST_COMPILES"], "w", encoding="utf-8") as f:
+            json.dump(_ALL_COMPILES, f, indent=0)
     if not _ALL_COMPILES:
         return []
     by_file: dict[str, list[float]] = {}
     for test, _kernel, seconds in _ALL_COMPILES:
-        by_file.setdefault(test, []).append(seconds)
+        by_file.setdefault(test.split("::")[0], []).append(seconds)
     total = sum(s for _t, _k, s in _ALL_COMPILES)
     worst = sorted(by_file.items(), key=lambda kv: -sum(kv[1]))[:5]
     where = "; ".join(f"{t} {len(v)} ({sum(v):.1f} s)" for t, v in worst)
+    slowest = sorted(_ALL_COMPILES, key=lambda row: -row[2])[:5]
+    kernels = "; ".join(
+        f"{k.rsplit('.', 2)[-2]}.{k.rsplit('.', 1)[-1]} {s:.1f} s ({t.split('::')[0]})" for t, k, s in slowest
+    )
     return [
         f"numba compiles inside the tests (signatures the warm-up does not cover): "
-        f"{len(_ALL_COMPILES)}, {total:.1f} s: {where}"
+        f"{len(_ALL_COMPILES)}, {total:.1f} s: {where}",
+        f"  slowest: {kernels}",
     ]
 
 

@@ -12,7 +12,7 @@ from scipy.sparse.csgraph import minimum_spanning_tree
 
 from covtsp import bounds
 from covtsp.generators import random_euclidean, random_uniform_atsp
-from covtsp.instance import Instance
+from covtsp.instance import Instance, read_only
 from covtsp.solvers.held_karp import held_karp
 from tests.solvers.conftest import brute_force
 
@@ -216,7 +216,7 @@ def test_the_arborescence_kernel_is_the_minimum_1_arborescence(seed: int) -> Non
     b = rng.normal(size=n) if seed % 4 == 1 else np.zeros(n)
     pred = np.empty(n, dtype=np.int64)
     got = ak.arborescence(
-        np.ascontiguousarray(c.T), a, b, np.empty((n, n)), np.empty((n, n), dtype=np.int32), pred
+        read_only(np.ascontiguousarray(c.T)), a, b, np.empty((n, n)), np.empty((n, n), dtype=np.int32), pred
     )
     penalised = c + a[:, None] + b[None, :]
     assert got == pytest.approx(_arborescence_brute_force(penalised), abs=1e-9)
@@ -339,7 +339,7 @@ def test_the_sparse_arborescence_over_all_arcs_is_the_dense_one() -> None:
         n = 3 + trial % 6
         c = _asym(n, 500 + trial, ["int", "ties", "float"][trial % 3])
         a, b = rng.normal(size=n), rng.normal(size=n)
-        ct = np.ascontiguousarray(c.T)
+        ct = read_only(np.ascontiguousarray(c.T))  # as the bound's transposed copy
         ptr, tails = ak.in_candidates(ct, a, n)
         size = 4 * tails.size + 8
         pools = (np.empty(size, dtype=np.int64), np.empty(size), np.empty(size, dtype=np.int64))
@@ -355,7 +355,8 @@ def test_the_sparse_asymmetric_path_returns_the_dense_bound_at_its_penalties(
     _atsp_sparse(monkeypatch, 6)
     c = _asym(120, 600, "int")
     hk = bounds.atsp_held_karp(c)
-    w, _ = bounds._atsp_w(np.ascontiguousarray(c.T), hk.penalties, hk.in_penalties, bounds._atsp_work(120))
+    ct = read_only(np.ascontiguousarray(c.T))  # as the bound's own transposed copy
+    w, _ = bounds._atsp_w(ct, hk.penalties, hk.in_penalties, bounds._atsp_work(120))
     assert hk.in_penalties is not None
     scale = np.concatenate([hk.penalties, hk.in_penalties])
     assert hk.value == bounds._safe(w, 120, float(c.max()), scale, True)

@@ -16,7 +16,7 @@ import covtsp
 from covtsp import memory, registry, safeio
 from covtsp.bounds import ATSP_HELD_KARP_MAX_N
 from covtsp.cli import main
-from covtsp.instance import Instance
+from covtsp.instance import Instance, read_only
 from covtsp.solver import Capabilities, SolveContext, SolverOutput, Status
 
 
@@ -164,6 +164,7 @@ def test_neighbour_lists_are_sorted_by_cost_then_node_id(n, k, seed, ties, symme
     c = rng.integers(0, 3, (n, n)).astype(float) if ties else rng.random((n, n))
     if symmetric:
         c = np.triu(c, 1) + np.triu(c, 1).T
+    c = read_only(c)  # as an Instance's: the kernels' one compiled signature
     kk = max(1, min(k, n - 1))
     small = ls.neighbour_lists(c, k)  # numpy's argpartition up to IN_PLACE_LISTS_N nodes
     with pytest.MonkeyPatch.context() as mp:
@@ -184,7 +185,7 @@ def test_reduced_cost_candidates_match_the_dense_reduced_costs(n, k, seed):
     from covtsp.solvers import _neighbour_kernels as nk
 
     rng = np.random.default_rng(seed)
-    c = rng.integers(0, 4, (n, n)).astype(float)
+    c = read_only(rng.integers(0, 4, (n, n)).astype(float))
     u = rng.integers(0, 3, n).astype(float)
     v = rng.integers(0, 3, n).astype(float)
     rc = c - u[:, None]

@@ -305,7 +305,7 @@ def atsp_ascent(
             return it
         w = arborescence(ct, a, b, mt, od, pred) - a.sum() - sb
         _out_degrees(pred, deg)
-        advance(w, deg, a, a_best, state, g_prev, d, upper, period, 1)
+        advance(w, deg, a, a_best, state, g_prev, d, upper, period, np.int64(1))
         if state[3] == 3.0:
             state[3] = 0.0
             arborescence(ct, a, b, mt, od, pred)
@@ -568,7 +568,7 @@ def sparse_atsp_ascent(
             state[3] = 4.0
             return it
         _out_degrees(pred, deg)
-        advance(length - a.sum() - sb, deg, a, a_best, state, g_prev, d, upper, period, 1)
+        advance(length - a.sum() - sb, deg, a, a_best, state, g_prev, d, upper, period, np.int64(1))
         if state[3] == 3.0:
             state[3] = 0.0
             sparse_arborescence(ct, head_ptr, tails, a, b, px, pw, ph, pred)

@@ -131,7 +131,7 @@ def ascent(
         if state[3] != 0.0:
             return it
         w = one_tree(c, pi, deg, key, parent) - 2.0 * pi.sum()
-        advance(w, deg, pi, pi_best, state, g_prev, d, upper, period, 2)
+        advance(w, deg, pi, pi_best, state, g_prev, d, upper, period, np.int64(2))
         if state[3] == 3.0:
             state[3] = 0.0
             one_tree(c, pi, deg, key, parent)
@@ -260,7 +260,7 @@ def sparse_one_tree(
         deg[i] = 0
         key[i] = np.inf
     total = 0.0
-    size = _heap_push(hk, hv, 0, 0.0, 1)
+    size = _heap_push(hk, hv, np.int64(0), 0.0, np.int64(1))  # typed: one compiled callee
     key[1] = 0.0
     while size > 0:
         v = hv[0]
@@ -325,7 +325,7 @@ def sparse_ascent(
         if state[3] != 0.0:
             return it
         w = sparse_one_tree(indptr, nbr, wt, pi, deg, work) - 2.0 * pi.sum()
-        advance(w, deg, pi, pi_best, state, g_prev, d, upper, period, 2)
+        advance(w, deg, pi, pi_best, state, g_prev, d, upper, period, np.int64(2))
         if state[3] == 3.0:
             state[3] = 0.0
             sparse_one_tree(indptr, nbr, wt, pi, deg, work)

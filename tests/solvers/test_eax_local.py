@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import covtsp
+from covtsp.instance import read_only
 from covtsp.solvers import _eax_kernels as ek
 from covtsp.solvers import _ga_kernels as gk
 from covtsp.solvers import _local_search as ls
@@ -18,7 +19,7 @@ def _compiled():
 
 def euclid(n: int, seed: int) -> np.ndarray:
     xy = np.random.default_rng(seed).random((n, 2)) * 1000
-    return np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1))
+    return read_only(np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)))  # as an Instance's
 
 
 def local_optimum(c: np.ndarray, space: ls.SearchSpace, seed: int) -> np.ndarray:

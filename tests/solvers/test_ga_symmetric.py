@@ -11,6 +11,7 @@ import pytest
 import covtsp
 from covtsp import generators
 from covtsp.bounds import held_karp_ascent
+from covtsp.instance import read_only
 from covtsp.solvers import _ga_kernels as gk
 from covtsp.solvers import _local_search as ls
 from covtsp.solvers._candidates import alpha_candidates, by_cost
@@ -49,7 +50,7 @@ def _symmetric(rng: np.random.Generator, n: int, high: int) -> np.ndarray:
     c = rng.integers(0, high, (n, n)).astype(float)
     c = c + c.T
     np.fill_diagonal(c, 0.0)
-    return c
+    return read_only(c)  # as an Instance's (numba compiles a writable twin of every kernel apart)
 
 
 @pytest.mark.parametrize("seed", range(12))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import covtsp
+from covtsp.instance import read_only
 from covtsp.solvers import _ga_kernels as gk
 from covtsp.solvers import _lk_kernels as lkk
 from covtsp.solvers._local_search import cheapest, fill_pos, queue_nodes
@@ -26,7 +27,8 @@ def space(n: int, seed: int, *, symmetric: bool, depth: int = 8) -> lkk.ChainSpa
     np.fill_diagonal(c, 0.0)
     du = rng.normal(0.0, 20.0, n)
     dv = du.copy() if symmetric else rng.normal(0.0, 20.0, n)
-    return lkk.ChainSpace(c, du, dv, cand, 1e-9, depth)
+    # read-only, as the solvers hand them in (numba compiles a writable twin apart)
+    return lkk.ChainSpace(read_only(c), read_only(du), read_only(dv), cand, 1e-9, depth)
 
 
 def cycle(tour: np.ndarray) -> np.ndarray:
@@ -75,7 +77,8 @@ def test_large_tours_search_on_the_segment_list_with_exact_bookkeeping():
     np.fill_diagonal(c, np.inf)
     cand = cheapest(c, 6)
     np.fill_diagonal(c, 0.0)
-    zero = np.zeros(n)
+    c = read_only(c)
+    zero = read_only(np.zeros(n))
     sp = lkk.ChainSpace(c, zero, zero, cand, 1e-9, 10)
     w = lkk.ChainWork.empty(n, 10)
     tour = np.zeros(n, dtype=np.int64)
