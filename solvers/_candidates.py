@@ -89,7 +89,7 @@ def _keep(cand: np.ndarray, ca: np.ndarray, cd: np.ndarray, i: int, j: int, a: f
 def _special_row(c, pi, parent, cand, ca, cd, d2) -> None:
     """Alpha of every edge at the special node 0, into row 0 and into the other rows."""
     n = c.shape[0]
-    zero = np.int64(0)  # typed, not a literal: numba compiles a callee once per literal
+    zero = int(0)  # typed, not a literal: numba compiles a callee once per literal
     for j in range(1, n):
         d = c[0, j] + pi[0] + pi[j]
         a = 0.0 if (j == parent[0] or j == parent[1]) else d - d2

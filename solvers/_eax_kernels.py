@@ -236,7 +236,7 @@ def _merge_local(costs, nbr_out, nbr_in, work, sw: SegWork, nsub):
     big = _label_small(work, sw, nsub)
     total = 0.0
     for _ in range(nsub - 1):
-        u_lab = np.int64(-1)  # typed: a literal compiles the callees once more
+        u_lab = int(-1)  # typed: a literal compiles the callees once more
         best_size = n + 1
         for s in range(nsub):
             if 0 < sw.size[s] < best_size:
@@ -280,7 +280,7 @@ def local_child(sp, s_a, cost_a, ew, nchosen, best):
     work = ew.work
     p_b = ew.pB
     delta = 0.0
-    k = 0
+    k = int(0)  # typed, not a literal: numba compiles a callee once per literal
     for q in range(nchosen):
         c = ew.chosen[q]
         for t in range(ew.cyc_ptr[c], ew.cyc_ptr[c + 1]):

@@ -376,7 +376,7 @@ def _merge_subtours(costs, nbr_out, nbr_in, succ, sub: SubtourWork, nsub, sym):
     alive = nsub
     while alive > 1:
         # smallest live subtour
-        u_lab = np.int64(-1)  # typed, not a literal: numba compiles a callee once per literal
+        u_lab = int(-1)  # typed, not a literal: numba compiles a callee once per literal
         best_size = n + 1
         for s in range(nsub):
             if size[s] > 0 and size[s] < best_size:
@@ -452,7 +452,7 @@ def patch_cycles(costs, succ, nbr_out, nbr_in, sub: SubtourWork, sym=False):
         sub.pred[succ[v]] = v
     nsub = _label_cycles(succ, sub)
     if nsub > 1:
-        return _merge_subtours(costs, nbr_out, nbr_in, succ, sub, nsub, np.bool_(sym))
+        return _merge_subtours(costs, nbr_out, nbr_in, succ, sub, nsub, bool(sym))
     return 0.0
 
 
@@ -512,7 +512,7 @@ def eax_crossover(sp: SearchSpace, sA, costA, sB, n_children, state, ew: EaxWork
     ncyc = ab_cycles(sA, sB, ew.pB, ew.mark, ew.cyc_nodes, ew.cyc_ptr)
     if ncyc == 0:
         return np.inf
-    ONE = np.int64(1)  # noqa: N806 - typed: a literal 1 would compile the callees apart
+    one = int(1)  # typed, not a literal: a literal 1 would compile the callees apart
     _shuffled_cycles(ew, ncyc, state)
     chosen = ew.chosen
     best = np.inf
@@ -528,16 +528,16 @@ def eax_crossover(sp: SearchSpace, sA, costA, sB, n_children, state, ew: EaxWork
         chosen[0] = ew.order[q]
         made += 1
         if local:
-            best = local_child(sp, sA, costA, ew, ONE, best)
+            best = local_child(sp, sA, costA, ew, one, best)
             continue
-        d = _child_from_eset(sp, sA, ew, ONE)
+        d = _child_from_eset(sp, sA, ew, one)
         if costA + d < best:
             best = costA + d
             ew.child[:] = ew.work
     tries = 0
     while made < n_children and ncyc >= 3 and tries < n_children:
         tries += 1
-        m = np.int64(0)
+        m = int(0)
         for c in range(ncyc):
             if rand_float(state) < 0.5:
                 chosen[m] = c
@@ -562,7 +562,7 @@ def _start_at_changes(succ, parent, full, w: MemeticWork):
     n = succ.shape[0]
     tour = w.tour
     seeds = w.seeds
-    succ_to_tour(succ, tour, 0)
+    succ_to_tour(succ, tour, int(0))
     fill_pos(tour, w.search.pos)
     m = 0
     for v in range(n):
@@ -583,7 +583,7 @@ def improve_succ(sp: SearchSpace, succ, parent, full, w: MemeticWork):
     _start_at_changes(succ, parent, full, w)
     if not sp.sym:
         fill_prefix(sp.costs, w.tour, w.search.F, w.search.G)
-    local_search(sp, w.tour, w.search, np.int64(1 << 40))
+    local_search(sp, w.tour, w.search, int(1 << 40))
     tour_to_succ(w.tour, succ)
     return succ_cost(sp.costs, succ)
 
@@ -599,7 +599,7 @@ def lk_improve_succ(m: Memetic, succ, parent, full, w: MemeticWork):
         lk2_run(ch.costs, ch.cand, w.tour, sw.pos, sw.queue, sw.inq, sw.qs, w.lk2, m.lk2_depth,
                 m.breadth1, m.breadth2, ch.eps, m.lk2_moves)  # fmt: skip
     else:
-        lk_run(m.chain, w.tour, w.chain, m.breadth1, m.breadth2, np.int64(1 << 40), w.gain, w.info)
+        lk_run(m.chain, w.tour, w.chain, m.breadth1, m.breadth2, int(1 << 40), w.gain, w.info)
     tour_to_succ(w.tour, succ)
     return succ_cost(m.chain.costs, succ)
 
@@ -622,7 +622,7 @@ def double_bridge(succ: np.ndarray, state: np.ndarray, tour: np.ndarray) -> None
     n = succ.shape[0]
     if n < 8:
         return
-    succ_to_tour(succ, tour, 0)
+    succ_to_tour(succ, tour, int(0))
     # three distinct cut points 1 <= p1 < p2 < p3 <= n-1: A B C D -> A C B D
     p1 = 1 + rand_int(state, n - 3)
     p2 = p1 + 1 + rand_int(state, n - p1 - 2)
@@ -694,7 +694,7 @@ def generation(
         if cc == np.inf:
             continue
         if use_ls:
-            cc = memetic_step(m, ew.child, pop.succ[a], np.bool_(False), mw)
+            cc = memetic_step(m, ew.child, pop.succ[a], bool(False), mw)
         else:
             cc = succ_cost(sp.costs, ew.child)
         if cc < pop.cost[a] - sp.eps:
@@ -715,4 +715,4 @@ def mutate_population(pop: Population, keep, m: Memetic, state, mw: MemeticWork,
             continue
         old[:] = pop.succ[i]
         double_bridge(pop.succ[i], state, mw.tour)
-        pop.cost[i] = memetic_step(m, pop.succ[i], old, np.bool_(False), mw)
+        pop.cost[i] = memetic_step(m, pop.succ[i], old, bool(False), mw)

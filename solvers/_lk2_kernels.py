@@ -224,7 +224,7 @@ def _alternatives(costs, cand, tour, pos, w: Lk2Work, t1, depth, breadth, eps, m
     fwd = tour[(pos[t1] + 1) % n] == t2
     step = 1 if fwd else -1
     after = tour[(pos[t2] + step) % n]
-    m = np.int64(0)
+    m = int(0)
     for q in range(cand.shape[1]):
         t3 = cand[t2, q]
         if t3 == t1 or t3 == after:
@@ -234,7 +234,7 @@ def _alternatives(costs, cand, tour, pos, w: Lk2Work, t1, depth, breadth, eps, m
             continue
         t4 = tour[(pos[t3] - step) % n]
         if not _was_added(w, depth, t3, t4):
-            m = _offer(w, depth, breadth, m, costs[t3, t4] - costs[t2, t3], t3, np.int64(-1), np.int64(0))
+            m = _offer(w, depth, breadth, m, costs[t3, t4] - costs[t2, t3], t3, int(-1), int(0))
         if moves == 3:
             m = _three_opt_alternatives(costs, cand, tour, pos, w, t1, depth, breadth, eps, t3, step, m)
     w.altn[depth] = m
@@ -281,7 +281,7 @@ def _chain(costs, cand, tour, pos, w: Lk2Work, t1, t2, max_depth, b1, b2, eps, m
     as it was and 0 returned. ``w.t2s .. t6s[:w.done[0]]`` then hold the applied steps."""
     b1 = min(b1, cand.shape[1])
     b2 = min(b2, cand.shape[1])
-    depth = np.int64(0)  # typed, not a literal: numba compiles a callee once per literal
+    depth = int(0)  # typed, not a literal: numba compiles a callee once per literal
     w.t2s[0] = t2
     w.g[0] = costs[t1, t2]
     _alternatives(costs, cand, tour, pos, w, t1, depth, b1, eps, moves)

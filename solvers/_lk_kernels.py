@@ -215,7 +215,7 @@ def _deepen(sp: ChainSpace, tour, w: ChainWork, s, u, G, R):
     stk = w.stk
     added = w.added
     n = tour.shape[0]
-    depth = np.int64(1)  # typed, not a literal: numba compiles a callee once per literal
+    depth = int(1)  # typed, not a literal: numba compiles a callee once per literal
     best_gain = sp.eps
     best_depth = 0
     closed = R - costs[u, s]
@@ -288,7 +288,7 @@ def _chain(sp: ChainSpace, tour, w: ChainWork, s, breadth1, breadth2, info):
             G = g2 + (costs[u, u1] - du[u] - dv[u1])
             R = R0 - costs[e0, t] + costs[p, t] - costs[p, u1] + costs[u, u1]
             exchange(tour, pos, buf, p, u, e0)
-            _record_step(stk, w.added, np.int64(0), p, u, e0, t, u1)
+            _record_step(stk, w.added, int(0), p, u, e0, t, u1)
             # ---- deeper steps: the best partial gain over all candidate pairs
             best_gain, best_depth, depth = _deepen(sp, tour, w, s, u, G, R)
             _undo(tour, pos, buf, stk, depth, best_depth)
@@ -352,7 +352,7 @@ def _v_step(w: ChainWork, m, it, iu1, n):
     ``s..p u1..e t..u``; returns the new segment count."""
     segs = w.segs
     out = w.segs2
-    zero = np.int64(0)
+    zero = int(0)
     mo = _v_take(segs, m, zero, it - 1, out, zero)
     mo = _v_take(segs, m, iu1, n - 1, out, mo)
     mo = _v_take(segs, m, it, iu1 - 1, out, mo)
@@ -418,7 +418,7 @@ def _deepen_virtual(sp: ChainSpace, tour, w: ChainWork, m, s, ps, u, G, R):
     them); returns ``(best gain, its depth)``."""
     costs = sp.costs
     n = tour.shape[0]
-    depth = np.int64(1)  # typed, not a literal: numba compiles a callee once per literal
+    depth = int(1)  # typed, not a literal: numba compiles a callee once per literal
     best_gain = sp.eps
     best_depth = 0
     closed = R - costs[u, s]
@@ -485,8 +485,8 @@ def _chain_virtual(sp: ChainSpace, tour, w: ChainWork, s, breadth1, breadth2, in
             R = R0 - costs[e0, t] + costs[p, t] - costs[p, u1] + costs[u, u1]
             w.segs[0, 0] = 0
             w.segs[0, 1] = n - 1
-            m = _v_step(w, np.int64(1), rt, ru1, n)
-            _record_step(stk, w.added, np.int64(0), p, u, e0, t, u1)
+            m = _v_step(w, int(1), rt, ru1, n)
+            _record_step(stk, w.added, int(0), p, u, e0, t, u1)
             best_gain, best_depth = _deepen_virtual(sp, tour, w, m, s, ps, u, G, R)
             if best_depth > 0:
                 for d in range(best_depth):

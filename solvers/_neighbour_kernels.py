@@ -36,7 +36,7 @@ def cheapest_successors(c: np.ndarray, out: np.ndarray) -> None:
     k = out.shape[1]
     vals = np.empty(k)
     for i in range(n):
-        m = np.int64(0)  # typed, not a literal: numba compiles a callee once per literal
+        m = int(0)  # typed, not a literal: numba compiles a callee once per literal
         row = c[i]
         ids = out[i]
         for j in range(n):
@@ -77,7 +77,7 @@ def cheapest_reduced(c: np.ndarray, u: np.ndarray, v: np.ndarray, out: np.ndarra
     k = out.shape[1]
     vals = np.empty(k)
     for i in range(n):
-        m = np.int64(0)  # typed, not a literal: numba compiles a callee once per literal
+        m = int(0)  # typed, not a literal: numba compiles a callee once per literal
         row = c[i]
         ui = u[i]
         ids = out[i]

@@ -134,7 +134,7 @@ def arborescence(
     for v0 in range(1, n):
         if state[v0] != 0:
             continue
-        depth = 0
+        depth = int(0)  # typed, not a literal: numba compiles a callee once per literal
         path[0] = v0
         state[v0] = 1
         cur = v0
@@ -305,12 +305,12 @@ def atsp_ascent(
             return it
         w = arborescence(ct, a, b, mt, od, pred) - a.sum() - sb
         _out_degrees(pred, deg)
-        advance(w, deg, a, a_best, state, g_prev, d, upper, period, np.int64(1))
+        advance(w, deg, a, a_best, state, g_prev, d, upper, period, int(1))
         if state[3] == 3.0:
             state[3] = 0.0
             arborescence(ct, a, b, mt, od, pred)
             _out_degrees(pred, deg)
-            move(deg, a, state, g_prev, d, upper, state[0], 1)
+            move(deg, a, state, g_prev, d, upper, state[0], int(1))
     return max_iter
 
 
@@ -406,7 +406,7 @@ def sparse_arborescence(
     for v0 in range(1, n):
         if state[v0] != 0:
             continue
-        depth = 0
+        depth = int(0)  # typed, not a literal: numba compiles a callee once per literal
         path[0] = v0
         state[v0] = 1
         cur = v0
@@ -568,10 +568,10 @@ def sparse_atsp_ascent(
             state[3] = 4.0
             return it
         _out_degrees(pred, deg)
-        advance(length - a.sum() - sb, deg, a, a_best, state, g_prev, d, upper, period, np.int64(1))
+        advance(length - a.sum() - sb, deg, a, a_best, state, g_prev, d, upper, period, int(1))
         if state[3] == 3.0:
             state[3] = 0.0
             sparse_arborescence(ct, head_ptr, tails, a, b, px, pw, ph, pred)
             _out_degrees(pred, deg)
-            move(deg, a, state, g_prev, d, upper, state[0], 1)
+            move(deg, a, state, g_prev, d, upper, state[0], int(1))
     return max_iter

@@ -131,11 +131,11 @@ def ascent(
         if state[3] != 0.0:
             return it
         w = one_tree(c, pi, deg, key, parent) - 2.0 * pi.sum()
-        advance(w, deg, pi, pi_best, state, g_prev, d, upper, period, np.int64(2))
+        advance(w, deg, pi, pi_best, state, g_prev, d, upper, period, int(2))
         if state[3] == 3.0:
             state[3] = 0.0
             one_tree(c, pi, deg, key, parent)
-            move(deg, pi, state, g_prev, d, upper, state[0], 2)
+            move(deg, pi, state, g_prev, d, upper, state[0], int(2))
     return max_iter
 
 
@@ -260,7 +260,7 @@ def sparse_one_tree(
         deg[i] = 0
         key[i] = np.inf
     total = 0.0
-    size = _heap_push(hk, hv, np.int64(0), 0.0, np.int64(1))  # typed: one compiled callee
+    size = _heap_push(hk, hv, int(0), 0.0, int(1))  # typed: one compiled callee
     key[1] = 0.0
     while size > 0:
         v = hv[0]
@@ -325,11 +325,11 @@ def sparse_ascent(
         if state[3] != 0.0:
             return it
         w = sparse_one_tree(indptr, nbr, wt, pi, deg, work) - 2.0 * pi.sum()
-        advance(w, deg, pi, pi_best, state, g_prev, d, upper, period, np.int64(2))
+        advance(w, deg, pi, pi_best, state, g_prev, d, upper, period, int(2))
         if state[3] == 3.0:
             state[3] = 0.0
             sparse_one_tree(indptr, nbr, wt, pi, deg, work)
-            move(deg, pi, state, g_prev, d, upper, state[0], 2)
+            move(deg, pi, state, g_prev, d, upper, state[0], int(2))
     return max_iter
 
 
@@ -427,7 +427,7 @@ def nn_tour_candidates(c: np.ndarray, nbr: np.ndarray, start: int) -> np.ndarray
     """Nearest-neighbour tour from ``start`` that looks at the candidate lists ``nbr``
     first and scans the unvisited nodes only when every candidate is visited."""
     none = np.empty(0)
-    return _nn_tour(c, -1, none, none, nbr, start)
+    return _nn_tour(c, int(-1), none, none, nbr, start)
 
 
 @njit(cache=True)
@@ -518,7 +518,7 @@ def two_opt(c: np.ndarray, tour: np.ndarray, nbr: np.ndarray, max_moves: int) ->
     the moves made.
     """
     none = np.empty(0)
-    return _two_opt(c, -1, none, none, tour, nbr, max_moves)
+    return _two_opt(c, int(-1), none, none, tour, nbr, max_moves)
 
 
 @njit(cache=True)

@@ -209,7 +209,7 @@ def pairwise_sum(a: np.ndarray) -> float:
     :func:`_block_sum`; longer runs halved, at a multiple of 8, and the halves' sums added).
     The halving runs on an explicit stack: numba's disk cache cannot load a recursive kernel."""
     if a.size <= 128:
-        return _block_sum(a, np.int64(0), a.size)
+        return _block_sum(a, int(0), a.size)
     todo = np.empty((192, 3), dtype=np.int64)  # (lo, n, both halves done); depth <= 64
     vals = np.empty(96)
     top = 1
