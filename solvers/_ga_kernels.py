@@ -328,7 +328,7 @@ def _best_exchange(costs, nbr_out, nbr_in, succ, sub: SubtourWork, u_lab, m, sym
                 ba = a
                 bb = b
                 flip = False
-        for s in range(k):
+        for s in range(nbr_in.shape[1]):
             b = nbr_in[a1, s]
             if label[b] == u_lab:
                 continue

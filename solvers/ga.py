@@ -15,7 +15,9 @@ restores diversity around good tours. After a long stall the population is rebui
 The memetic step (and the search that builds the initial population) is by default,
 from n = 200 on, the variable-depth reversal-free search of :mod:`covtsp.solvers.lk`:
 on asymmetric costs on the arcs of smallest assignment reduced cost (the initial tours
-are then the patched optimal assignment with random double bridges); on symmetric costs
+are then the patched optimal assignment with random double bridges), each tour it leaves
+(up to 2,000 nodes) polished by or-opt / or-3opt and 2-opt moves re-costed in the
+reversed direction; on symmetric costs
 on the alpha-nearest neighbours of the 1-tree (:mod:`covtsp.solvers._candidates`): up to
 2,000 nodes the Lin-Kernighan chains of 2-opt and sequential 3-opt moves
 (:mod:`covtsp.solvers._lk2_kernels`), up to 5,000 nodes the chains of 2-opt moves in the
@@ -86,6 +88,15 @@ LK2_UP_TO = 2000
 #: times cheaper from a nearest-neighbour tour (0.04 s against 0.2 s per member). Not at
 #: usa13509 (n = 13,509, reversals of up to 6,750 entries: not measured)
 LK2_BIG_UP_TO = 5000
+#: asymmetric costs: up to this many nodes the lk step's tours are polished by the or-opt /
+#: or-3opt search and 2-opt moves whose reversed path is re-costed in its new direction
+#: (prefix sums, O(n) per applied move); lk's chains never reverse a path, and on costs
+#: that are symmetric on many arcs (stilt: the sup norm of the horizontal and the tilted
+#: vertical move) a reversal is often cheap. stilt n = 1,000 (instance seed 301, 30 s,
+#: seeds 1-3): 24,845,275 / 24,810,756 / 24,805,655 without, 24,720,762 / 24,733,060 /
+#: 24,696,001 with (lkh 24,719,156); amat the same tour, coin 450,126 -> 449,732. Not
+#: measured above 2,000 nodes, where the O(n) refresh per move grows
+ASYM_POLISH_UP_TO = 2000
 #: population of the lk step on symmetric costs (at most; n = 1,000 at 25 CPU s, tsmat
 #: instance seeds 1 / 2: 100 members +0.81 / +0.45 % over the bound, 50: +0.44 / +0.25 %,
 #: 30: +0.38 / +0.25 %, 20: +0.23 / +0.36 %; smat 100: +4.7 %, 30: +3.3 %, 20: +3.0 %)
@@ -160,8 +171,9 @@ class GeneticAlgorithm:
         #: lk: candidate arcs per node and longest chain (3-opt steps)
         lk_candidates: int = 8
         lk_depth: int = 10
-        #: symmetric costs: the or-opt / or-3opt / 2-opt search after every lk step (lk's
-        #: chains never reverse a path, 2-opt moves do)
+        #: the or-opt / or-3opt / 2-opt search after every lk step (lk's chains never
+        #: reverse a path, 2-opt moves do; on asymmetric costs the reversed path is
+        #: re-costed in its new direction, up to ASYM_POLISH_UP_TO nodes)
         lk_polish: bool = True
         #: symmetric costs, the lk step's chains: "2opt" Lin-Kernighan chains of 2-opt moves
         #: (paths reversed, :mod:`covtsp.solvers._lk2_kernels`), "or" the reversal-free
@@ -491,9 +503,10 @@ def _memetic_step(
     successor array (lk on asymmetric costs only).
 
     lk on asymmetric costs searches the assignment's reduced-cost candidates; on symmetric
-    ones the alpha-nearest neighbours, its gains priced by the Held-Karp penalties, and the
+    ones the alpha-nearest neighbours, its gains priced by the Held-Karp penalties; the
     or-opt / 2-opt search ``search`` polishes each tour it leaves (lk never reverses a
-    path). Without lk the step is ``search`` alone."""
+    path; on asymmetric costs up to ASYM_POLISH_UP_TO nodes, with the 2-opt moves added).
+    Without lk the step is ``search`` alone."""
     from covtsp.solvers import _ga_kernels as gk
     from covtsp.solvers._lk_kernels import ChainSpace
 
@@ -511,6 +524,7 @@ def _memetic_step(
         memetic = gk.Memetic(True, search, chain, b1, b2, params.lk_polish, lk2, params.lk2_depth, moves)
         return memetic, bound, None
     if use_lk:
+        from covtsp.solvers._local_search import TWO_OPT
         from covtsp.solvers.lk import reduced_cost_candidates
 
         assert ctx.assignment is not None  # the harness solved it: see uses_assignment
@@ -518,7 +532,10 @@ def _memetic_step(
             ctx.assignment, params.lk_candidates, cols=True
         )
         chain = ChainSpace(costs, read_only(du), read_only(dv), cand, search.eps, params.lk_depth)
-        return gk.Memetic(True, search, chain, 5, 3, False, False, 1), bound, ap_cols
+        polish = params.lk_polish and costs.shape[0] <= ASYM_POLISH_UP_TO
+        if polish:  # or-opt / or-3opt and the 2-opt moves, re-costed in the new direction
+            search = search._replace(moves=search.moves | TWO_OPT)
+        return gk.Memetic(True, search, chain, 5, 3, polish, False, 1), bound, ap_cols
     # a one-node stand-in of the same numba type (read-only duals too): the kernels compile
     # once for both steps
     zero = read_only(np.zeros(1))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import covtsp
-from covtsp.generators import clustered_atsp, random_euclidean, random_uniform_atsp
+from covtsp.generators import clustered_atsp, random_euclidean, random_uniform_atsp, stilt
 from covtsp.instance import Instance
 from covtsp.solver import StopReason
 from covtsp.solvers import _ga_kernels as gk
@@ -273,3 +273,79 @@ def test_the_generation_kernels_have_one_numba_type_for_both_memetic_steps():
         )
     assert len(gk.generation.signatures) == 1
     assert len(gk.mutate_population.signatures) == 1
+
+
+def test_patching_reads_the_in_lists_to_their_own_length():
+    """The out-lists may be longer than the in-lists (ga patches with lk's ``lk_candidates``
+    reduced-cost arcs out and the local search's ``neighbours`` arcs in; ``lk_candidates=12``
+    crashed the run by reading past the in-lists): still one tour at the stated cost."""
+    from covtsp.assignment import solve_assignment
+
+    for seed in range(4):
+        inst = random_uniform_atsp(80, seed=seed)
+        c = np.ascontiguousarray(inst.costs)
+        nb_out = ls.neighbour_lists(c, 12)[0]
+        nb_in = ls.neighbour_lists(c, 2)[1]
+        succ = np.array(solve_assignment(c).cols, dtype=np.int64)
+        before = gk.succ_cost(c, succ)
+        delta = gk.patch_cycles(c, succ, nb_out, nb_in, gk.SubtourWork.empty(80))
+        tour = np.zeros(80, dtype=np.int64)
+        gk.succ_to_tour(succ, tour, 0)
+        assert sorted(tour) == list(range(80))
+        assert gk.succ_cost(c, succ) == pytest.approx(before + delta)
+    r = covtsp.solve(
+        stilt(220, seed=1), "ga", seed=1, max_iterations=2, bound=False, params={"lk_candidates": 12}
+    )
+    assert r.ok and "lk memetic step" in r.message
+
+
+def _asymmetric_steps(inst):
+    """ga's asymmetric lk memetic step three ways: lk alone, lk + or-opt / or-3opt, and
+    lk + or-opt / or-3opt + the re-costed 2-opt moves (the default up to
+    ASYM_POLISH_UP_TO nodes), with the same candidates and spaces as ga builds them."""
+    from covtsp.context import assignment_of
+    from covtsp.instance import read_only
+    from covtsp.solvers._lk_kernels import ChainSpace
+    from covtsp.solvers.lk import reduced_cost_candidates
+
+    costs = np.ascontiguousarray(inst.costs)
+    nb_out, nb_in = ls.neighbour_lists(costs, 10, symmetric=False)
+    orm = ls.OR_OPT | ls.OR_3OPT
+    search = ls.SearchSpace(costs, nb_out, nb_in, orm, 3, False, ls.move_eps(costs))
+    du, dv, cand, _ = reduced_cost_candidates(assignment_of(inst), 8)
+    chain = ChainSpace(costs, read_only(du), read_only(dv), cand, search.eps, 10)
+    lk_only = gk.Memetic(True, search, chain, 5, 3, False, False, 1)
+    or_polish = lk_only._replace(polish=True)
+    full = or_polish._replace(search=search._replace(moves=orm | ls.TWO_OPT))
+    return costs, (lk_only, or_polish, full)
+
+
+def test_asymmetric_lk_step_polish_reverses_paths_where_that_pays():
+    """On stilt (sup norm: symmetric wherever the horizontal move decides) the 2-opt moves
+    of the polish, re-costed in the reversed direction, take lk's local optima lower than
+    the reversal-free or-moves can; every returned cost is the tour's cost."""
+    inst = stilt(300, seed=3)
+    costs, steps = _asymmetric_steps(inst)
+    n = inst.n
+    work = gk.MemeticWork.empty(n, 10)
+    rng_state = np.array([12345], dtype=np.uint64)
+    lower_by_two_opt = 0
+    for _ in range(6):
+        start = np.zeros(n, dtype=np.int64)
+        gk.tour_to_succ(np.arange(n), start)
+        for _ in range(40):
+            gk.double_bridge(start, rng_state, work.tour)
+        found = []
+        for m in steps:
+            succ = start.copy()
+            cost = gk.memetic_step(m, succ, start, True, work)
+            tour = np.zeros(n, dtype=np.int64)
+            gk.succ_to_tour(succ, tour, 0)
+            assert sorted(tour) == list(range(n))
+            assert cost == pytest.approx(gk.succ_cost(costs, succ))
+            found.append(cost)
+        lk_alone, with_or, with_two_opt = found
+        # each polish starts from lk's tour (lk is deterministic) and only improves it
+        assert with_or <= lk_alone and with_two_opt <= lk_alone
+        lower_by_two_opt += with_two_opt < with_or
+    assert lower_by_two_opt >= 4

@@ -20,7 +20,11 @@ identical. Re-recorded once more for the 3-opt steps of the symmetric Lin-Kernig
 chains (population 20, breadth 3 / 1 with them): four symmetric ga lk cases changed
 (euclid12 / euclid60 lk: same tours, population 20 in the message; euclid250 lk
 12301 -> 12298, population 20 the same cost, another tour); every asymmetric case is
-identical. After a deliberate change of the
+identical. Re-recorded for the asymmetric lk step's polish (or-opt / or-3opt and
+re-costed 2-opt moves after every lk step, up to 2,000 nodes): four asymmetric ga cases
+changed (uniform12 / clustered60 lk: same tours, other mutation counts in the message;
+clustered60 lk from the patched population 5380 -> 5272; amat250 from nearest-neighbour
+tours 1833664 -> 1831924); every symmetric case is identical. After a deliberate change of the
 algorithms, re-record with ``python -m tests.solvers.data.reference_tours`` and say
 so in the commit.
 """
