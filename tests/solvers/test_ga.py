@@ -288,7 +288,7 @@ def test_patching_reads_the_in_lists_to_their_own_length():
         nb_in = ls.neighbour_lists(c, 2)[1]
         succ = np.array(solve_assignment(c).cols, dtype=np.int64)
         before = gk.succ_cost(c, succ)
-        delta = gk.patch_cycles(c, succ, nb_out, nb_in, gk.SubtourWork.empty(80))
+        delta = gk.patch_cycles(c, succ, nb_out, nb_in, gk.SubtourWork.empty(80), False)
         tour = np.zeros(80, dtype=np.int64)
         gk.succ_to_tour(succ, tour, 0)
         assert sorted(tour) == list(range(80))
