@@ -122,7 +122,11 @@ def own_files(tmp_path_factory) -> list[Path]:
 @pytest.mark.parametrize("path", tsplib_files(), ids=lambda p: p.name)
 @pytest.mark.parametrize("seed", [0, 7])
 def test_greedy_json_cost_matches_independent_recomputation(capsys, path, seed):
-    code, out, err = run_cli(capsys, "solve", str(path), "--solver", "greedy", "--json", "--seed", str(seed))
+    # seed 0 under the default bound (Held-Karp, 5 s at most), seed 7 under the assignment bound
+    # (the Held-Karp ascent twice on each file was a quarter of this file's time)
+    bound = [] if seed == 0 else ["--bound", "assignment"]
+    argv = ["solve", str(path), "--solver", "greedy", "--json", "--seed", str(seed), *bound]
+    code, out, err = run_cli(capsys, *argv)
     assert code == 0, err
     result = json.loads(out)
     assert JSON_KEYS <= result.keys()
