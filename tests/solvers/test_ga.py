@@ -203,20 +203,24 @@ def test_run_ends_when_the_best_tour_meets_the_assignment_bound():
     assert r.stop_reason is StopReason.COMPLETED and r.iterations == 0
 
 
-def test_patching_joins_the_assignment_cycles_into_one_tour_at_the_stated_cost():
+def _patched_is_one_tour_at_its_cost(c: np.ndarray, nb_out: np.ndarray, nb_in: np.ndarray) -> None:
+    """Patch the assignment's cycles over these lists: one tour, at the cost patch_cycles states."""
     from covtsp.assignment import solve_assignment
 
+    n = c.shape[0]
+    succ = np.array(solve_assignment(c).cols, dtype=np.int64)
+    before = gk.succ_cost(c, succ)
+    delta = gk.patch_cycles(c, succ, nb_out, nb_in, gk.SubtourWork.empty(n), False)
+    tour = np.zeros(n, dtype=np.int64)
+    gk.succ_to_tour(succ, tour, 0)
+    assert sorted(tour) == list(range(n))
+    assert gk.succ_cost(c, succ) == pytest.approx(before + delta)
+
+
+def test_patching_joins_the_assignment_cycles_into_one_tour_at_the_stated_cost():
     for seed in range(5):
-        inst = random_uniform_atsp(60, seed=seed)
-        c = np.ascontiguousarray(inst.costs)
-        nb_out, nb_in = ls.neighbour_lists(c, 6)
-        succ = np.array(solve_assignment(c).cols, dtype=np.int64)
-        before = gk.succ_cost(c, succ)
-        delta = gk.patch_cycles(c, succ, nb_out, nb_in, gk.SubtourWork.empty(60), False)
-        tour = np.zeros(60, dtype=np.int64)
-        gk.succ_to_tour(succ, tour, 0)
-        assert sorted(tour) == list(range(60))
-        assert gk.succ_cost(c, succ) == pytest.approx(before + delta)
+        c = np.ascontiguousarray(random_uniform_atsp(60, seed=seed).costs)
+        _patched_is_one_tour_at_its_cost(c, *ls.neighbour_lists(c, 6))
 
 
 @pytest.mark.parametrize("init", ["nn", "patch"])
@@ -279,20 +283,9 @@ def test_patching_reads_the_in_lists_to_their_own_length():
     """The out-lists may be longer than the in-lists (ga patches with lk's ``lk_candidates``
     reduced-cost arcs out and the local search's ``neighbours`` arcs in; ``lk_candidates=12``
     crashed the run by reading past the in-lists): still one tour at the stated cost."""
-    from covtsp.assignment import solve_assignment
-
     for seed in range(4):
-        inst = random_uniform_atsp(80, seed=seed)
-        c = np.ascontiguousarray(inst.costs)
-        nb_out = ls.neighbour_lists(c, 12)[0]
-        nb_in = ls.neighbour_lists(c, 2)[1]
-        succ = np.array(solve_assignment(c).cols, dtype=np.int64)
-        before = gk.succ_cost(c, succ)
-        delta = gk.patch_cycles(c, succ, nb_out, nb_in, gk.SubtourWork.empty(80), False)
-        tour = np.zeros(80, dtype=np.int64)
-        gk.succ_to_tour(succ, tour, 0)
-        assert sorted(tour) == list(range(80))
-        assert gk.succ_cost(c, succ) == pytest.approx(before + delta)
+        c = np.ascontiguousarray(random_uniform_atsp(80, seed=seed).costs)
+        _patched_is_one_tour_at_its_cost(c, ls.neighbour_lists(c, 12)[0], ls.neighbour_lists(c, 2)[1])
     r = covtsp.solve(
         stilt(220, seed=1), "ga", seed=1, max_iterations=2, bound=False, params={"lk_candidates": 12}
     )
