@@ -139,13 +139,12 @@ def _information(
     x: float,
     y: float,
     th: float,
-    r2max: float,
-    limited: bool,
-    fov: float,
-    sr2: float,
-    sb2: float,
+    view: tuple[float, bool, float, float, float],
 ) -> int:
-    """The information J of the candidates seen from (x, y, th); returns how many were seen."""
+    """The information J of the candidates seen from (x, y, th); returns how many were seen.
+    ``view`` is (r2max, limited, fov, sr2, sb2): the squared range, whether the field of view
+    is limited, its width, the range and bearing noise variances."""
+    r2max, limited, fov, sr2, sb2 = view
     for a in range(3):
         for b in range(3):
             J[a, b] = 0.0
@@ -225,6 +224,7 @@ def _drive(
     sx, sy, tx, ty, th0, guard_p = leg
     speed, dt, gain, max_turn_rate, tolerance, sv2dt2, q22 = motion
     observe_every, r2max, limited, fov, sr2, sb2 = sensor
+    view = (r2max, limited, fov, sr2, sb2)
     for a in range(3):
         for b in range(3):
             P[a, b] = 0.0
@@ -254,7 +254,7 @@ def _drive(
         dist += v * dt
         k += 1
         if k % observe_every == 0:
-            seen = _information(J, cand, nc, means, blocks, x, y, th, r2max, limited, fov, sr2, sb2)
+            seen = _information(J, cand, nc, means, blocks, x, y, th, view)
             if seen > 0:
                 _update(P, J, A, Ai, T)
         tr = P[0, 0] + P[1, 1]
@@ -273,21 +273,14 @@ def leg_kernel(
     guard: np.ndarray,
     means: np.ndarray,
     blocks: np.ndarray,
-    cand_radius: float,
-    speed: float,
-    dt: float,
-    gain: float,
-    max_turn_rate: float,
-    tolerance: float,
-    sigma_v: float,
-    sigma_omega: float,
-    observe_every: int,
-    r_max: float,
-    fov: float,
-    sr2: float,
-    sb2: float,
+    motion_in: tuple[float, float, float, float, float, float, float],
+    sensor_in: tuple[float, int, float, float, float, float],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Simulate every leg ``start[p] -> target[p]`` from ``heading[p]``.
+
+    ``motion_in`` is (speed, dt, gain, max_turn_rate, tolerance, sigma_v, sigma_omega), the
+    controller and motion noise; ``sensor_in`` (cand_radius, observe_every, r_max, fov, sr2,
+    sb2), the landmark search radius around a leg and the sensor.
 
     Returns
     -------
@@ -296,6 +289,8 @@ def leg_kernel(
         (m^2 s) and the sum of its increases (m^2); control steps; nominal path length
         (m); whether the controller reached the target within ``guard[p]`` steps.
     """
+    speed, dt, gain, max_turn_rate, tolerance, sigma_v, sigma_omega = motion_in
+    cand_radius, observe_every, r_max, fov, sr2, sb2 = sensor_in
     npairs = start.shape[0]
     M = means.shape[0]
     out = np.zeros((npairs, 3, 3))

@@ -198,6 +198,32 @@ def start_headings(nodes: np.ndarray, heading0: float) -> np.ndarray:
     return h
 
 
+def _motion_tuple(sc: Scenario) -> tuple[float, float, float, float, float, float, float]:
+    """The leg kernel's controller and motion noise, as floats (one compiled type whether a
+    scenario gave ``1`` or ``1.0``)."""
+    return (
+        float(sc.speed),
+        float(sc.dt),
+        float(sc.gain),
+        float(sc.max_turn_rate),
+        float(sc.tolerance),
+        float(sc.sigma_v),
+        float(sc.sigma_omega),
+    )
+
+
+def _sensor_tuple(sc: Scenario) -> tuple[float, int, float, float, float, float]:
+    """The leg kernel's landmark search radius and sensor (see :func:`_motion_tuple`)."""
+    return (
+        float(candidate_radius(sc)),
+        int(sc.observe_every),
+        float(sc.r_max),
+        float(sc.fov),
+        float(sc.sigma_r**2),
+        float(sc.sigma_b**2),
+    )
+
+
 def _guard(dist: np.ndarray | float, sc: Scenario) -> np.ndarray:
     """The simulator's step guard of a leg (Simulator._drive): 20 x the straight-line steps + 2000."""
     return (20.0 * np.asarray(dist) / sc.step_length).astype(np.int64) + 2000
@@ -437,19 +463,8 @@ def leg_table(
             _guard(D[src, dst], sc),
             means,
             blocks,
-            candidate_radius(sc),
-            sc.speed,
-            sc.dt,
-            sc.gain,
-            sc.max_turn_rate,
-            sc.tolerance,
-            sc.sigma_v,
-            sc.sigma_omega,
-            sc.observe_every,
-            sc.r_max,
-            sc.fov,
-            sc.sigma_r**2,
-            sc.sigma_b**2,
+            _motion_tuple(sc),
+            _sensor_tuple(sc),
         )
     elif filter == "joint":
         recs = [
