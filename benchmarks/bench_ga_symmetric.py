@@ -15,6 +15,8 @@ Examples (wrap timed runs in the shared lock)::
         tsmat:1000:101 --time-limit 30 --seeds 3
     flock /tmp/covtsp-bench.lock python benchmarks/bench_ga_symmetric.py --families 1000 \\
         --instance-seed 201 --time-limit 30 --seeds 3      # every family, about 17 min
+    flock /tmp/covtsp-bench.lock python benchmarks/bench_ga_symmetric.py --families 1000 \\
+        --instance-seed 301 --time-limit 30 --seeds 3 --only smat,tsmat   # about 4 min a family
     python benchmarks/bench_ga_symmetric.py --quick        # smoke run: 2 small instances, 2 s
 """
 
@@ -122,6 +124,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("instances", nargs="*", help="TSPLIB files or family:n:seed")
     ap.add_argument("--families", type=int, metavar="N", help="every DIMACS family at N nodes")
     ap.add_argument("--instance-seed", type=int, default=201, help="instance seed of --families (201)")
+    ap.add_argument(
+        "--only", metavar="FAM[,FAM]", help="with --families: these families alone (e.g. smat,tsmat)"
+    )
     ap.add_argument("--seeds", type=int, default=3, help="solver seeds 1..K (default 3)")
     ap.add_argument("--time-limit", type=float, default=30.0)
     ap.add_argument("--jobs", type=int, default=2)
@@ -129,8 +134,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="smoke run: two small instances, 2 s, 1 seed")
     args = ap.parse_args(argv)
     specs = list(args.instances)
+    if args.only and not args.families:
+        ap.error("--only needs --families N")
+    fams = list(generators.DIMACS_FAMILIES)
+    if args.only:
+        fams = [f.strip() for f in args.only.split(",") if f.strip()]
+        unknown = [f for f in fams if f not in generators.DIMACS_FAMILIES]
+        if unknown or not fams:
+            ap.error(f"--only: unknown families {unknown} (one of {', '.join(generators.DIMACS_FAMILIES)})")
     if args.families:
-        specs += [f"{fam}:{args.families}:{args.instance_seed}" for fam in generators.DIMACS_FAMILIES]
+        specs += [f"{fam}:{args.families}:{args.instance_seed}" for fam in fams]
     if args.quick:
         specs, args.seeds, args.time_limit = ["tsmat:60:1", "random_euclidean:60:1"], 1, 2.0
     if not specs:

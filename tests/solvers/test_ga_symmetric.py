@@ -278,3 +278,37 @@ def test_ga_reaches_the_symmetric_tsplib_optima(name):
     r = covtsp.solve(inst, "ga", seed=1, max_iterations=60, bound="held-karp", bound_time=5.0)
     assert r.ok and r.cost == optima[name]
     assert r.lower_bound is not None and r.lower_bound <= r.cost
+
+
+def test_lk2_tentative_tours_follow_the_array_tour():
+    """The chains' tentative tours (a list of segments of the array tour) give, after any
+    sequence of 2-opt moves, the same tour as the moves made on the array: every node has
+    the same two neighbours, and the tentative offsets run along it (the tentative tour
+    may be the array tour read backwards or rotated)."""
+    from covtsp.solvers import _lk2_kernels as k
+
+    rng = np.random.default_rng(21)
+    for n in (9, 40, 301):
+        tour = rng.permutation(n).astype(np.int64)
+        pos = np.empty(n, dtype=np.int64)
+        ls.fill_pos(tour, pos)
+        base = tour.copy()
+        w = k.Lk2Work.empty(10, 5)
+        w.sn[1], w.slo[1, 0], w.shi[1, 0], w.srev[1, 0], w.soff[1, 0] = 1, 0, n - 1, 0, 0
+        arr, arr_pos = tour.copy(), pos.copy()
+        for move in range(25):  # up to 25 moves: 51 segments of the 68 the work holds
+            t1, t4 = (int(v) for v in rng.choice(n, 2, replace=False))
+            t2, t3 = k._vnext(w, tour, pos, 1, t1, 1), k._vnext(w, tour, pos, 1, t4, 1)
+            if t4 == t2 or t3 == t1:
+                continue
+            k._step_moves(tour, pos, w, 1, t1, t2, t3, t4, -1, -1, 0)
+            k._step_moves(arr, arr_pos, w, -1, t1, t2, t3, t4, -1, -1, 0)
+            assert (tour == base).all(), "the tentative moves leave the array tour alone"
+            assert w.sn[1] <= 2 * move + 3
+            for v in range(n):
+                nxt, prv = arr[(arr_pos[v] + 1) % n], arr[(arr_pos[v] - 1) % n]
+                got = {k._vnext(w, tour, pos, 1, v, 1), k._vnext(w, tour, pos, 1, v, -1)}
+                assert got == {nxt, prv}
+                after = k._vnext(w, tour, pos, 1, v, 1)
+                assert k._vpos(w, pos, 1, after) == (k._vpos(w, pos, 1, v) + 1) % n
+            assert sorted(k._vpos(w, pos, 1, v) for v in range(n)) == list(range(n))
