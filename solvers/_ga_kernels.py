@@ -595,9 +595,19 @@ def lk_improve_succ(m: Memetic, succ, parent, full, w: MemeticWork):
     returns its cost."""
     _start_at_changes(succ, parent, full, w)
     if m.lk2:
-        ch, sw = m.chain, w.search
-        lk2_run(ch.costs, ch.cand, w.tour, sw.pos, sw.queue, sw.inq, sw.qs, w.lk2, m.lk2_depth,
-                m.breadth1, m.breadth2, ch.eps, m.lk2_moves)  # fmt: skip
+        ch = m.chain
+        lk2_run(
+            ch.costs,
+            ch.cand,
+            w.tour,
+            w.search,
+            w.lk2,
+            m.lk2_depth,
+            m.breadth1,
+            m.breadth2,
+            ch.eps,
+            m.lk2_moves,
+        )
     else:
         lk_run(m.chain, w.tour, w.chain, m.breadth1, m.breadth2, int(1 << 40), w.gain, w.info)
     tour_to_succ(w.tour, succ)

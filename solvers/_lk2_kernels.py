@@ -48,7 +48,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from covtsp.solvers._local_search import pop_node, push_node, reverse_positions
+from covtsp.solvers._local_search import SearchWork, pop_node, push_node, reverse_positions
 
 #: 2-opt moves a step may make (a 3-opt step: up to three)
 _MOVES_PER_STEP = 3
@@ -217,7 +217,7 @@ def _vtwo_opt_move(tour, pos, w: Lk2Work, d, t1, t2, t3, t4) -> None:
     """:func:`_two_opt_move` on the tentative tour of depth ``d``: reverse the path
     t2 .. t4 or, when it wraps past offset 0, the path t3 .. t1 (the same tour)."""
     n = tour.shape[0]
-    if _vnext(w, tour, pos, d, t1, 1) == t2:  # forwards: t1 t2 .. t4 t3
+    if _vnext(w, tour, pos, d, t1, int(1)) == t2:  # forwards: t1 t2 .. t4 t3
         i, j = _vpos(w, pos, d, t2), _vpos(w, pos, d, t4)
     else:  # backwards: t3 t4 .. t2 t1
         i, j = _vpos(w, pos, d, t4), _vpos(w, pos, d, t2)
@@ -350,7 +350,7 @@ def _alternatives(costs, cand, tour, pos, w: Lk2Work, t1, depth, breadth, eps, m
     ``moves == 3``), on the tentative tour of ``depth``."""
     t2 = w.t2s[depth]
     g = w.g[depth]
-    step = 1 if _vnext(w, tour, pos, depth, t1, 1) == t2 else -1
+    step = 1 if _vnext(w, tour, pos, depth, t1, int(1)) == t2 else -1
     after = _vnext(w, tour, pos, depth, t2, step)
     m = int(0)
     for q in range(cand.shape[1]):
@@ -381,7 +381,7 @@ def _take_alternative(costs, tour, pos, w: Lk2Work, t1, depth, make) -> int:
     t3 = w.alt[depth, a]
     t5 = w.alt5[depth, a]
     kind = w.altk[depth, a]
-    step = 1 if _vnext(w, tour, pos, depth, t1, 1) == t2 else -1
+    step = 1 if _vnext(w, tour, pos, depth, t1, int(1)) == t2 else -1
     g = w.g[depth] - costs[t2, t3]
     if kind == 0:
         t4 = _vnext(w, tour, pos, depth, t3, -step)
@@ -450,18 +450,21 @@ def _chain(costs, cand, tour, pos, w: Lk2Work, t1, t2, max_depth, b1, b2, eps, m
         if best_depth > 0 or depth == 0:
             # t3s .. t6s[:best_depth] are the steps of the best chain: the deeper steps
             # tried after it never overwrite them (they are steps of larger depths)
+            arr = int(-1)  # the array tour; typed, not a literal (numba compiles a callee per literal)
             for k in range(best_depth):
-                _step_moves(tour, pos, w, -1, t1, w.t2s[k], w.t3s[k], w.t4s[k], w.t5s[k], w.t6s[k], w.ks[k])
+                _step_moves(tour, pos, w, arr, t1, w.t2s[k], w.t3s[k], w.t4s[k], w.t5s[k], w.t6s[k], w.ks[k])
             w.done[0] = best_depth
             return best if best_depth > 0 else 0.0
         depth -= 1
 
 
 @njit(cache=True)
-def lk2_run(costs, cand, tour, pos, queue, inq, qs, w: Lk2Work, max_depth, b1, b2, eps, moves) -> float:
-    """Improve ``tour`` (``pos`` its inverse) in place by chains from every node on the work
-    queue (``queue, inq, qs`` of :mod:`covtsp.solvers._local_search`) until it empties;
-    ``moves``: 2 the 2-opt steps only, 3 the 3-opt steps too. Returns the total gain."""
+def lk2_run(costs, cand, tour, sw: SearchWork, w: Lk2Work, max_depth, b1, b2, eps, moves) -> float:
+    """Improve ``tour`` (``sw.pos`` its inverse) in place by chains from every node on the
+    work queue (``sw.queue, sw.inq, sw.qs``, :class:`covtsp.solvers._local_search.SearchWork`)
+    until it empties; ``moves``: 2 the 2-opt steps only, 3 the 3-opt steps too. Returns the
+    total gain."""
+    pos, queue, inq, qs = sw.pos, sw.queue, sw.inq, sw.qs
     n = tour.shape[0]
     total = 0.0
     while qs[1] > 0:

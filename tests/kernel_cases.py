@@ -609,12 +609,11 @@ def lk2_kernels() -> dict[str, Any]:
     out: dict[str, Any] = {"costs": c}
     for depth, b1, b2, moves in ((1, 1, 1, 2), (4, 4, 2, 2), (8, 9, 9, 2), (4, 3, 1, 3), (8, 9, 9, 3)):
         tour = np.random.default_rng(47 + depth).permutation(n).astype(np.int64)
-        pos = np.empty(n, dtype=np.int64)
-        ls.fill_pos(tour, pos)
-        queue, inq, qs = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64)
-        ls.queue_nodes(tour.copy(), queue, inq, qs)
+        sw = ls.SearchWork.empty(n)
+        ls.fill_pos(tour, sw.pos)
+        ls.queue_nodes(tour.copy(), sw.queue, sw.inq, sw.qs)
         w = k.Lk2Work.empty(depth, 4)
-        gain = k.lk2_run(c, nbr, tour, pos, queue, inq, qs, w, depth, b1, b2, 1e-9, moves)
+        gain = k.lk2_run(c, nbr, tour, sw, w, depth, b1, b2, 1e-9, moves)
         out[f"{depth}/{moves}"] = {"tour": tour, "gain": gain}
     # symmetric subtour merging (cycles joined walked backwards too)
     succ = np.array([1, 2, 0, 4, 5, 6, 3, 8, 9, 10, 11, 7], dtype=np.int64)

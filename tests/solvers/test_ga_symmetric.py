@@ -161,13 +161,11 @@ def _lk2(c: np.ndarray, cand: np.ndarray, tour: np.ndarray, depth: int = 10, mov
     their gain."""
     from covtsp.solvers._lk2_kernels import Lk2Work, lk2_run
 
-    n = c.shape[0]
-    pos = np.empty(n, dtype=np.int64)
-    ls.fill_pos(tour, pos)
-    queue, inq, qs = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64)
-    ls.queue_nodes(tour.copy(), queue, inq, qs)
+    sw = ls.SearchWork.empty(c.shape[0])
+    ls.fill_pos(tour, sw.pos)
+    ls.queue_nodes(tour.copy(), sw.queue, sw.inq, sw.qs)
     work = Lk2Work.empty(depth, cand.shape[1])
-    return lk2_run(c, cand, tour, pos, queue, inq, qs, work, depth, 5, 3, 1e-7, moves)
+    return lk2_run(c, cand, tour, sw, work, depth, 5, 3, 1e-7, moves)
 
 
 @pytest.mark.parametrize("moves", [2, 3])
